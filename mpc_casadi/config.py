@@ -17,6 +17,8 @@ import yaml
 from pydantic import ConfigDict, Field, ValidationError
 from pydantic.dataclasses import dataclass
 
+from .errors import UserError
+
 _STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
 Positive = Annotated[float, Field(gt=0)]
@@ -32,7 +34,7 @@ Solver = Literal["daqp", "osqp", "ipopt"]
 ReferenceMode = Literal["track", "goals"]
 
 
-class ScenarioError(ValueError):
+class ScenarioError(UserError):
     """Bad input in a scenario file; ``str(err)`` is the one line shown to the user."""
 
 

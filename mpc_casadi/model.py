@@ -73,10 +73,9 @@ def wheel_matrix(theta, epsilon, wheel_radius, wheel_distance):
     """A_i of Eq. 3.55: [omega_R, omega_L] = A(theta) @ [vPx, vPy]; shape (..., 2, 2)."""
     c, s = np.cos(theta), np.sin(theta)
     k = wheel_distance / epsilon
-    a = np.stack(
-        [np.stack([2 * c - k * s, 2 * s + k * c], -1), np.stack([2 * c + k * s, 2 * s - k * c], -1)],
-        -2,
-    )
+    row_r = np.stack([2 * c - k * s, 2 * s + k * c], -1)
+    row_l = np.stack([2 * c + k * s, 2 * s - k * c], -1)
+    a = np.stack([row_r, row_l], -2)
     return a / (2.0 * wheel_radius)
 
 

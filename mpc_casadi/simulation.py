@@ -163,6 +163,8 @@ def run(scenario: Scenario, controller: Controller | None = None,
             log_step(log, t, pose, p, path.at(t) if not goal_mode else window[0], window, out,
                      wheels, true_obs, visible, loop_time, goal_index)
             pose = rk4_unicycle(pose, v, omega, tau, sim.substeps)
+            if progress is not None:
+                progress(k + 1, steps)
     except Exception as err:  # keep the log: the caller writes it with the error
         error = f"{type(err).__name__}: {err}"
     return RunResult(scenario, log.arrays(), time_to_goal is not None, time_to_goal, error)
@@ -184,8 +186,9 @@ def log_step(log: RunLog, t, pose, p, ref, window, out, wheels, true_obs, visibl
     log.plane_l.append(out.planes.l)
     log.plane_dl.append(out.planes.dl)
     log.plane_source.append(out.planes.source)
-    log.slack.append(out.result.slack if out.outcome == Outcome.SOLVED else np.zeros_like(out.result.slack))
-    log.predicted.append(out.result.xi if out.outcome == Outcome.SOLVED else out.predicted)
+    solved = out.outcome == Outcome.SOLVED
+    log.slack.append(out.result.slack if solved else np.zeros_like(out.result.slack))
+    log.predicted.append(out.result.xi if solved else out.predicted)
     log.solver_success.append(out.result.success)
     log.outcome.append(int(out.outcome))
     log.loop_time.append(loop_time)

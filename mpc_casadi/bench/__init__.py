@@ -1,0 +1,8 @@
+"""Benchmarks behind ``mpc-casadi bench KIND``.
+
+Each kind is a module with ``main(out_dir: Path, quick: bool = False) -> None`` that writes
+``out_dir/KIND.csv``, ``out_dir/KIND.md`` and plots.
+"""
+
+#: Benchmark kind -> module implementing it.
+BENCHMARKS: dict[str, str] = {}
