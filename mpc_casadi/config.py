@@ -76,6 +76,9 @@ class ControllerConfig:
     """Terminal weight s, S = s*I, or ``riccati`` to solve Eq. 3.13 for it."""
     slack_weight: Positive = 1e9
     """Slack penalty s_p (Eq. 5.12)."""
+    feedforward: bool = True
+    """Penalise u - u_ref (u_ref: the reference's own velocity) instead of u (Eq. 3.29):
+    no steady lag behind a moving reference. Identical to Eq. 3.29 for a fixed goal."""
     velocity_constraints: VelocityConstraints = "linear"
     """``linear``: wheel speeds (Eq. 3.50-3.58); ``quadratic``: ||u|| <= v_max (Eq. 3.45)."""
     acceleration_constraints: bool = True

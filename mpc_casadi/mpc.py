@@ -91,6 +91,9 @@ class MpcSettings:
     """Largest change of each component of u between consecutive steps [m/s]."""
     v_max: float = 0.55
     """Bound of ||u|| for the quadratic velocity constraints [m/s]."""
+    feedforward: float = 1.0
+    """Share of the reference's own velocity in the input cost, r ||u - f u_ref||^2:
+    1 tracks a moving reference without lag, 0 is Eq. 3.29 as printed."""
 
     @classmethod
     def from_config(cls, robot: RobotConfig, controller: ControllerConfig, s: float) -> MpcSettings:
@@ -107,6 +110,7 @@ class MpcSettings:
             omega_max=robot.v_max / robot.wheel_radius,
             du_max=robot.a_max * controller.tau,
             v_max=robot.v_max,
+            feedforward=1.0 if controller.feedforward else 0.0,
         )
 
 
@@ -224,7 +228,8 @@ class OptiMpc:
 
         cost = 0
         for i in range(n):
-            cost += P["q"] * ca.sumsqr(X[:, i] - P["ref"][i]) + P["r"] * ca.sumsqr(U[:, i])
+            u_ref = P["feedforward"] * (P["ref"][i + 1] - P["ref"][i]) / P["tau"]
+            cost += P["q"] * ca.sumsqr(X[:, i] - P["ref"][i]) + P["r"] * ca.sumsqr(U[:, i] - u_ref)
         cost += P["s"] * ca.sumsqr(X[:, n] - P["ref"][n])
         if m:
             cost += P["slack_weight"] * ca.sumsqr(S)

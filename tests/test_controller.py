@@ -1,0 +1,97 @@
+"""The controller never emits a non-finite or out-of-limit command (SPEC section 5)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from mpc_casadi.config import scenario_from_dict
+from mpc_casadi.controller import Controller, ControllerState, Outcome
+from mpc_casadi.model import point_position, wheel_matrix
+from mpc_casadi.mpc import StepResult
+from mpc_casadi.simulation import build_controller
+
+SCENARIO = scenario_from_dict({"name": "c", "controller": {"horizon": 10},
+                               "reference": {"waypoints": [[0, 0], [10, 0]]}})
+CTRL = build_controller(SCENARIO)
+
+
+def assert_within_limits(ctrl: Controller, out, u_last, theta):
+    st_ = ctrl.settings
+    assert np.all(np.isfinite(out.u)) and np.all(np.isfinite(out.wheels))
+    bound = min(st_.omega_max, -st_.omega_min)
+    assert np.all(np.abs(out.wheels) <= bound * (1 + 1e-9))
+    w = wheel_matrix(theta, st_.epsilon, st_.wheel_radius, st_.wheel_distance) @ out.u
+    np.testing.assert_allclose(w, out.wheels, atol=1e-9)
+    assert np.all(np.abs(out.u - u_last) <= st_.du_max + 1e-9)
+
+
+obstacle_rows = st.lists(
+    st.tuples(st.floats(-3, 3), st.floats(-3, 3), st.floats(-2, 2), st.floats(-2, 2),
+              st.floats(0.0, 1.0)), min_size=0, max_size=6)
+
+
+@given(obstacle_rows, st.floats(-np.pi, np.pi), st.floats(-0.3, 0.3), st.floats(-0.3, 0.3))
+def test_any_obstacles_give_a_limited_command(rows, theta, ux, uy):
+    pose = np.array([0.0, 0.0, theta])
+    state = ControllerState(np.tile([ux, uy], (10, 1)), np.array([ux, uy]))
+    ref = np.tile([2.0, 0.0], (11, 1))
+    out, new = CTRL.step(state, pose, point_position(pose, 0.2), ref, np.array(rows),
+                         np.zeros((0, 2, 2)))
+    assert_within_limits(CTRL, out, state.u_last, theta)
+    assert new.failures == (0 if out.outcome == Outcome.SOLVED else state.failures + 1)
+
+
+@pytest.mark.parametrize(
+    "obstacles",
+    [
+        np.array([[0.2, 0.0, 0.0, 0.0, 0.3]]),  # on top of the robot
+        np.array([[np.nan, 1.0, 0.0, 0.0, 0.3], [1.0, np.inf, 0.0, 0.0, 0.3]]),  # tracker NaN
+        np.array([[1.5, 0.0, -3.0, 0.0, 0.3]]),  # running into the robot
+        np.column_stack([np.random.default_rng(0).uniform(-20, 20, (300, 2)),
+                         np.zeros((300, 2)), np.full(300, 0.3)]),  # hundreds
+    ],
+    ids=["on-robot", "nan", "head-on", "hundreds"],
+)
+def test_hostile_obstacles(obstacles):
+    state = CTRL.initial_state()
+    pose = np.zeros(3)
+    for _ in range(12):
+        before = state.u_last
+        out, state = CTRL.step(state, pose, point_position(pose, 0.2), np.tile([3.0, 0.0], (11, 1)),
+                               obstacles, np.zeros((0, 2, 2)))
+        assert_within_limits(CTRL, out, before, pose[2])
+        pose = pose + [0.2 * out.u[0], 0.2 * out.u[1], 0.0]
+
+
+class _FailingBackend:
+    """A solver that always fails, to exercise fallback and braking."""
+
+    def __init__(self, n, m):
+        self.n, self.m = n, m
+
+    def solve(self, settings, data):
+        return StepResult(np.full((self.n, 2), np.nan), np.full((self.n + 1, 2), np.nan),
+                          np.full(self.m, np.nan), False, "failed on purpose")
+
+
+def test_failures_fall_back_then_brake_within_the_acceleration_limit():
+    ctrl = Controller(CTRL.structure, CTRL.settings, 0.4, 0.3, fallback_steps=3,
+                      use_position_constraints=True, backend=_FailingBackend(10, 3))
+    plan = np.tile([0.4, 0.0], (10, 1))
+    state = ControllerState(plan, np.array([0.4, 0.0]))
+    outcomes, speeds = [], []
+    for _ in range(10):
+        before = state.u_last
+        out, state = ctrl.step(state, np.zeros(3), np.array([0.2, 0.0]), np.zeros((11, 2)),
+                               np.zeros((0, 5)), np.zeros((0, 2, 2)))
+        assert_within_limits(ctrl, out, before, 0.0)
+        outcomes.append(out.outcome)
+        speeds.append(out.u[0])
+    assert outcomes[:3] == [Outcome.FALLBACK] * 3
+    assert all(o == Outcome.BRAKE for o in outcomes[3:])
+    np.testing.assert_allclose(speeds[:3], 0.4)  # the shifted plan
+    np.testing.assert_allclose(speeds[3:7], [0.3, 0.2, 0.1, 0.0], atol=1e-12)  # du_max steps
+    assert state.failures == 10
