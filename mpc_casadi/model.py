@@ -12,35 +12,7 @@ omega = R (omega_R - omega_L) / d, the form Eq. 3.51 is derived from (docs/algor
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
-
-
-@dataclass(frozen=True)
-class Wheelchair:
-    """Geometry and limits of a differential-drive vehicle."""
-
-    wheel_radius: float = 0.36
-    """R [m]."""
-    wheel_distance: float = 0.65
-    """d [m]."""
-    epsilon: float = 0.2
-    """Distance of P ahead of the axle centre [m]."""
-    v_max: float = 0.55
-    """Largest wheel rim speed [m/s]."""
-    v_min: float = -0.55
-    """Smallest wheel rim speed [m/s]."""
-
-    @property
-    def omega_max(self) -> float:
-        """Upper wheel-speed bound omega_M = v_max / R [rad/s] (Eq. 5.8)."""
-        return self.v_max / self.wheel_radius
-
-    @property
-    def omega_min(self) -> float:
-        """Lower wheel-speed bound omega_m = v_min / R [rad/s] (Eq. 5.9)."""
-        return self.v_min / self.wheel_radius
 
 
 def wheels_to_unicycle(omega_r, omega_l, wheel_radius, wheel_distance):

@@ -17,8 +17,14 @@ settings.register_profile(
 settings.load_profile("default")
 
 
-def thesis(name: str) -> Scenario:
-    return load_scenario(SCENARIOS / f"{name}.yaml")
+@pytest.fixture
+def thesis():
+    """Loader of the shipped thesis scenarios by name."""
+
+    def load(name: str) -> Scenario:
+        return load_scenario(SCENARIOS / f"{name}.yaml")
+
+    return load
 
 
 @pytest.fixture

@@ -7,13 +7,12 @@ import json
 import numpy as np
 import pytest
 
-from conftest import thesis
 from mpc_casadi.cli import main
 from mpc_casadi.simulation import run
 from mpc_casadi.summary import summarize
 
 
-def test_wall_scenario_meets_the_thesis_claims():
+def test_wall_scenario_meets_the_thesis_claims(thesis):
     sc = thesis("thesis_5_3_wall")
     result = run(sc)
     s = summarize(result)
@@ -39,7 +38,7 @@ def test_free_space_tracking_error_tends_to_zero(free_space):
     assert err[-1] < 0.1
 
 
-def test_summary_fields_match_the_log(tmp_path):
+def test_summary_fields_match_the_log(tmp_path, thesis):
     out = tmp_path / "run"
     assert main(["run", "scenarios/thesis_5_5_crossing.yaml", "--out", str(out), "--no-plots"]) == 0
     s = json.loads((out / "summary.json").read_text())

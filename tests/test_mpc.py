@@ -63,16 +63,20 @@ def test_slack_stays_zero_when_feasible_without_it(seed):
     assert np.all(res.slack <= 1e-6)
 
 
+def one_plane(x_line: float, margin: float):
+    """Slot 0: x <= x_line - margin (1 - s) at every step; the other slots idle."""
+    h, l, dl = np.zeros((M, N + 1, 2)), np.ones((M, N + 1)), np.zeros((M, N + 1))
+    h[0, :] = [1.0, 0.0]
+    l[0, :] = x_line
+    dl[0, :] = margin
+    return h, l, dl
+
+
 def test_slack_becomes_positive_only_when_needed():
     # The robot, at rest, starts inside the margin band of one plane: one step cannot leave
     # it (at most tau * du_max = 2 cm), so only the slack makes the problem feasible.
     base = random_problem(7)
-    h = np.zeros((M, N + 1, 2))
-    h[0, :] = [1.0, 0.0]
-    l = np.ones((M, N + 1))
-    dl = np.zeros((M, N + 1))
-    l[0, :] = base.xi0[0] + 0.15
-    dl[0, :] = 0.3
+    h, l, dl = one_plane(base.xi0[0] + 0.15, 0.3)
     data = StepData(base.xi0, np.tile(base.xi0 + [1.0, 0.0], (N + 1, 1)), base.theta,
                     np.zeros(2), h, l, dl)
     res = solver().solve(SETTINGS, data)
@@ -89,11 +93,7 @@ def test_slack_becomes_positive_only_when_needed():
 def test_contact_line_is_never_relaxed():
     # Starting beyond the contact line itself, no slack can help: the solver must fail.
     base = random_problem(3)
-    h = np.zeros((M, N + 1, 2))
-    h[0, :] = [1.0, 0.0]
-    l = np.ones((M, N + 1))
-    l[0, :] = base.xi0[0] - 0.5
-    dl = np.zeros((M, N + 1))
+    h, l, dl = one_plane(base.xi0[0] - 0.5, 0.0)
     data = StepData(base.xi0, base.ref, base.theta, np.zeros(2), h, l, dl)
     assert not solver().solve(SETTINGS, data).success
 
