@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -40,7 +41,8 @@ def test_free_space_tracking_error_tends_to_zero(free_space):
 
 def test_summary_fields_match_the_log(tmp_path, thesis):
     out = tmp_path / "run"
-    assert main(["run", "scenarios/thesis_5_5_crossing.yaml", "--out", str(out), "--no-plots"]) == 0
+    path = Path(__file__).resolve().parent.parent / "scenarios" / "thesis_5_5_crossing.yaml"
+    assert main(["run", str(path), "--out", str(out), "--no-plots"]) == 0
     s = json.loads((out / "summary.json").read_text())
     log = np.load(out / "log.npz")
     sc = thesis("thesis_5_5_crossing")
