@@ -66,3 +66,32 @@ def test_summary_fields_match_the_log(tmp_path, thesis):
     assert s["tracking_rmse"] == pytest.approx(rmse)
     for key in ("scenario", "min_wall_clearance", "fallbacks", "loop_time_ms"):
         assert key in s
+
+
+class _Exploding:
+    """Wraps a controller and raises at a given step, as a bug deep inside would."""
+
+    def __init__(self, inner, at: int):
+        self.inner, self.at, self.calls = inner, at, 0
+
+    def initial_state(self):
+        return self.inner.initial_state()
+
+    def step(self, *args):
+        self.calls += 1
+        if self.calls > self.at:
+            raise FloatingPointError("injected failure")
+        return self.inner.step(*args)
+
+
+def test_a_crash_mid_run_keeps_the_log(tmp_path, free_space):
+    from mpc_casadi.output import write_run
+    from mpc_casadi.simulation import build_controller
+
+    result = run(free_space, _Exploding(build_controller(free_space), at=10))
+    assert result.steps == 10
+    assert result.error == "FloatingPointError: injected failure"
+    summary = write_run(result, tmp_path, plots=True)
+    assert summary["error"] == result.error and summary["steps"] == 10
+    assert len(np.load(tmp_path / "log.npz")["t"]) == 10
+    assert json.loads((tmp_path / "summary.json").read_text())["goal_reached"] is False
