@@ -1,0 +1,168 @@
+"""The low-level qpsol formulations agree with the Opti reference on random problems.
+
+Problems are built so that they are feasible, and (by the ``violated`` slots) so that the
+slacks must be active, and (by a far reference) so that the wheel-speed bounds are.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mpc_casadi.model import wheel_matrix
+from mpc_casadi.mpc import MpcSettings, MpcStructure, OptiMpc, StepData, pack_parameters
+from mpc_casadi.stagewise import StagewiseMpc, StagewiseProblem
+
+SETTINGS = MpcSettings()
+TOL = 1e-6
+
+
+@cache
+def opti(n: int, m: int, accel: bool = True, velocity: str = "linear") -> OptiMpc:
+    return OptiMpc(MpcStructure(n, velocity, accel, m, "daqp"))
+
+
+@cache
+def lowlevel(n: int, m: int, solver: str, layout: str | None, accel: bool = True,
+             velocity: str = "linear") -> StagewiseMpc:
+    return StagewiseMpc(MpcStructure(n, velocity, accel, m, solver), layout=layout)
+
+
+def random_problem(seed: int, n: int, m: int, violated: bool, far: bool) -> StepData:
+    """Feasible by construction: u = 0 from step 1 on, with s = 1, meets every constraint.
+
+    ``violated``: the relaxable margin of each half-plane is already crossed at xi(k), so
+    the slacks must be active. ``far``: the reference runs away faster than the robot can
+    drive, so the wheel-speed bounds are active.
+    """
+    rng = np.random.default_rng(seed)
+    xi0 = rng.uniform(-5, 5, 2)
+    direction = rng.normal(size=2)
+    direction /= np.linalg.norm(direction)
+    speed = rng.uniform(0.8, 1.5) if far else rng.uniform(0.0, 0.4)
+    t = np.arange(n + 1) * SETTINGS.tau
+    ref = xi0 + np.outer(t * speed + (2.0 if far else 0.2), direction)
+    theta = rng.uniform(-np.pi, np.pi, n)
+    # |u_last| <= du_max keeps u(k) = 0 reachable; small enough to respect the wheel bounds
+    u_last = rng.uniform(-0.5, 0.5, 2) * SETTINGS.du_max
+    h = rng.normal(size=(m, n + 1, 2)) + (2.0 * direction if violated else 0.0)
+    h /= np.linalg.norm(h, axis=2, keepdims=True)
+    dl = rng.uniform(0.1, 0.5, (m, n + 1))
+    # Worst drift of P while braking from u_last: below 0.05 m, so a 0.06 m buffer suffices.
+    if violated:
+        l = np.einsum("jik,k->ji", h, xi0) + 0.06 + dl * rng.uniform(0.0, 0.6, (m, n + 1))
+    else:
+        l = np.einsum("jik,k->ji", h, xi0) + 0.06 + dl + rng.uniform(0.0, 1.0, (m, n + 1))
+    return StepData(xi0, ref, theta, u_last, h, l, dl)
+
+
+def wheel_bound_active(data: StepData, u: np.ndarray) -> bool:
+    s = SETTINGS
+    w = np.einsum("nij,nj->ni", wheel_matrix(data.theta, s.epsilon, s.wheel_radius,
+                                             s.wheel_distance), u)
+    return bool(np.any(np.abs(w) > s.omega_max - 1e-6))
+
+
+problems = st.builds(
+    dict, seed=st.integers(0, 2**32 - 1), n=st.integers(2, 8), m=st.integers(0, 3),
+    violated=st.booleans(), far=st.booleans())
+
+
+@cache
+def evaluator(n: int, m: int, accel: bool, velocity: str) -> StagewiseProblem:
+    """A neutral judge: the sparse layout's constraints and cost, evaluated on any answer."""
+    return StagewiseProblem(MpcStructure(n, velocity, accel, m, "daqp"), layout="sparse")
+
+
+def violation_and_cost(data: StepData, res, accel: bool = True,
+                       velocity: str = "linear") -> tuple[float, float]:
+    n, m = res.u.shape[0], res.slack.size
+    prob = evaluator(n, m, accel, velocity)
+    p = pack_parameters(prob.structure, SETTINGS, data)
+    lbx, ubx, lbg, ubg = (np.asarray(v).ravel() for v in prob.bounds(p))
+    w = np.concatenate([np.hstack([res.u, res.xi[1:]]).ravel(), res.slack])
+    g, cost = prob.constraint_function(w, p)
+    g = np.asarray(g).ravel()
+    viol = max(np.max(lbg - g, initial=0), np.max(g - ubg, initial=0),
+               np.max(lbx - w, initial=0), np.max(w - ubx, initial=0))
+    return float(viol), float(cost)
+
+
+# With s_p = 1e9 an active slack makes the KKT system ill-conditioned (multipliers ~1e9):
+# DAQP then meets the constraints to ~1e-6 only, in the Opti form as in ours, and the first
+# inputs of two correct solvers differ by up to ~1e-5 (docs/codegen.md). Inactive slacks: 1e-6.
+@pytest.mark.parametrize("layout", ["sparse", "condensed"])
+@given(problem=problems)
+def test_daqp_layouts_agree_with_opti(layout, problem):
+    data = random_problem(**problem)
+    ref = opti(problem["n"], problem["m"]).solve(SETTINGS, data)
+    got = lowlevel(problem["n"], problem["m"], "daqp", layout).solve(SETTINGS, data)
+    assert got.success  # every problem is feasible; Opti's DAQP does fail on a few
+    viol, _ = violation_and_cost(data, got)
+    assert viol <= 1e-5
+    if not ref.success:
+        return
+    viol_ref, _ = violation_and_cost(data, ref)
+    slack_active = bool(np.any(ref.slack > 1e-6))
+    if viol_ref <= 1e-6:  # the reference is trustworthy: the answers agree
+        np.testing.assert_allclose(got.u[0], ref.u[0], atol=1e-5 if slack_active else TOL,
+                                   rtol=0)
+    else:  # Opti's DAQP missed the constraints: ours must be the better answer
+        assert viol < viol_ref
+
+
+@pytest.mark.parametrize("accel,velocity", [(False, "linear"), (True, "none"), (False, "none")])
+@given(problem=problems)
+@settings(max_examples=10)
+def test_constraint_families_can_be_switched_off(accel, velocity, problem):
+    data = random_problem(**problem)
+    n, m = problem["n"], problem["m"]
+    ref = opti(n, m, accel, velocity).solve(SETTINGS, data)
+    tol = 1e-5 if np.any(ref.slack > 1e-6) else TOL
+    for layout in ("sparse", "condensed"):
+        got = lowlevel(n, m, "daqp", layout, accel, velocity).solve(SETTINGS, data)
+        assert got.success
+        if ref.success and violation_and_cost(data, ref, accel, velocity)[0] <= 1e-6:
+            np.testing.assert_allclose(got.u[0], ref.u[0], atol=tol, rtol=0)
+
+
+@given(problem=problems.filter(lambda p: not p["violated"]))
+@settings(max_examples=15)
+def test_hpipm_agrees_with_opti_when_slacks_are_inactive(problem):
+    # With s_p = 1e9 and an active slack HPIPM stalls at its iteration limit: the
+    # multipliers reach ~1e9 (docs/codegen.md); it is only trusted on the other problems.
+    data = random_problem(**problem)
+    ref = opti(problem["n"], problem["m"]).solve(SETTINGS, data)
+    got = lowlevel(problem["n"], problem["m"], "hpipm", None).solve(SETTINGS, data)
+    assert ref.success and got.success
+    np.testing.assert_allclose(got.u[0], ref.u[0], atol=TOL, rtol=0)
+
+
+def test_random_problems_exercise_active_slacks_and_wheel_bounds():
+    """The generator does produce what the parity tests claim to cover."""
+    n, m = 6, 3
+    slack_active = wheel_active = 0
+    for seed in range(20):
+        data = random_problem(seed, n, m, violated=True, far=False)
+        res = opti(n, m).solve(SETTINGS, data)
+        assert res.success
+        slack_active += bool(np.any(res.slack > 1e-3))
+        data = random_problem(seed, n, m, violated=False, far=True)
+        res = opti(n, m).solve(SETTINGS, data)
+        assert res.success
+        wheel_active += wheel_bound_active(data, res.u)
+    assert slack_active >= 15 and wheel_active >= 15
+
+
+def test_quadratic_velocity_is_refused():
+    with pytest.raises(ValueError, match="not a QP"):
+        StagewiseMpc(MpcStructure(4, "quadratic", True, 1, "daqp"))
+
+
+def test_hpipm_needs_the_ocp_layout():
+    with pytest.raises(ValueError, match="ocp"):
+        StagewiseMpc(MpcStructure(4, "linear", True, 1, "hpipm"), layout="sparse")
