@@ -29,8 +29,8 @@ Segment = tuple[Point, Point]
 VelocityConstraints = Literal["linear", "quadratic", "both", "none"]
 PositionConstraints = Literal["none", "plain"]
 SensorMode = Literal["ground_truth"]
-Backend = Literal["opti"]
-Solver = Literal["daqp", "osqp", "ipopt"]
+Backend = Literal["compiled", "opti"]
+Solver = Literal["daqp", "osqp", "hpipm", "ipopt"]
 ReferenceMode = Literal["track", "goals"]
 
 
@@ -86,9 +86,12 @@ class ControllerConfig:
     max_obstacle_constraints: Annotated[int, Field(ge=0, le=64)] = 3
     """Fixed number of half-plane constraint slots (moving obstacles plus walls)."""
     solver: Solver = "daqp"
-    """CasADi solver plugin: ``daqp``/``osqp`` (QP) or ``ipopt`` (NLP)."""
-    backend: Backend = "opti"
-    """``opti``: solved in-process by casadi.Opti."""
+    """CasADi solver plugin: ``daqp``/``osqp``/``hpipm`` (QP) or ``ipopt`` (NLP); ``hpipm``
+    needs the stage-wise formulation (used by both backends, docs/codegen.md)."""
+    backend: Backend = "compiled"
+    """``compiled``: the MPC step generated to C and compiled (cached by structure; falls
+    back to ``opti`` with one line when no C compiler or no generable solver);
+    ``opti``: solved in-process by casadi.Opti."""
     fallback_steps: Annotated[int, Field(ge=0)] = 5
     """How many consecutive failed solves reuse the previous plan before braking."""
 

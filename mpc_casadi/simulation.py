@@ -17,22 +17,29 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
+from .backends import Backend, make_backend, stderr_line
 from .config import Scenario
 from .controller import Controller, ControllerState, Outcome
 from .model import point_position, rk4_unicycle, wheels_to_unicycle
-from .mpc import MpcSettings, MpcStructure, OptiMpc
+from .mpc import MpcSettings, MpcStructure
 from .reference import TimedPath
 from .terminal import terminal_scalar
 
 
-def build_controller(scenario: Scenario, backend: OptiMpc | None = None) -> Controller:
-    """The controller a scenario asks for."""
+def build_controller(scenario: Scenario, backend: Backend | None = None,
+                     cache_dir: Path | None = None,
+                     notify: Callable[[str], None] = stderr_line) -> Controller:
+    """The controller a scenario asks for; its backend from ``controller.backend`` unless
+    given (the compiled one is cached in ``cache_dir``; ``notify`` gets its one-liners)."""
     c, robot = scenario.controller, scenario.robot
     structure = MpcStructure.from_config(c)
     settings = MpcSettings.from_config(robot, c, terminal_scalar(c.S, c.Q, c.R, c.tau))
+    if backend is None:
+        backend = make_backend(structure, c.backend, cache_dir, notify)
     return Controller(
         structure, settings, robot.radius, scenario.avoidance.safety_distance,
         c.fallback_steps, scenario.avoidance.position_constraints != "none", backend)

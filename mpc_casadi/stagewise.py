@@ -151,8 +151,10 @@ class StagewiseProblem:
         b = _Builder()
         if self.layout == "ocp":
             self._ocp(b, P)
+        elif self.layout == "sparse":
+            self._sparse(b, P, condensed=False)
         else:
-            self._sparse(b, P, condensed=self.layout == "condensed")
+            raise ValueError("the condensed layout is built by make_problem (CondensedProblem)")
         wv, gv = ca.vertcat(*b.w), ca.vertcat(*b.g)
         opts = solver_options(self.solver)
         if self.solver == "hpipm":
@@ -272,7 +274,22 @@ class StagewiseProblem:
             X = ca.horzcat(*[P["xi0"] if ix is None else w[ix.tolist()] + shift
                              for ix in self.index_x])
         S = w[self.index_s.tolist()] if self.structure.n_slots else ca.MX(0, 1)
-        return ca.Function(name, [p], [U, X, S], ["p"], ["U", "X", "S"])
+        # cse: common subexpressions once, which keeps the generated C short
+        return ca.Function(name, [p], [U, X, S], ["p"], ["U", "X", "S"], {"cse": True})
+
+
+def make_problem(structure: MpcStructure, solver: str | None = None,
+                 options: dict | None = None, layout: Layout | None = None):
+    """The low-level problem of ``structure`` in ``layout`` (default: the solver's)."""
+    solver = solver or structure.solver
+    layout = layout or DEFAULT_LAYOUT.get(solver)
+    if layout == "condensed":
+        from .condensed import CondensedProblem
+
+        if solver not in STAGEWISE_SOLVERS or solver == "hpipm":
+            raise ValueError(f"solver {solver!r} does not take the condensed layout")
+        return CondensedProblem(structure, solver, solver_options(solver) | (options or {}))
+    return StagewiseProblem(structure, solver, options, layout)
 
 
 class StagewiseMpc:
@@ -281,7 +298,7 @@ class StagewiseMpc:
     def __init__(self, structure: MpcStructure, solver: str | None = None,
                  options: dict | None = None, layout: Layout | None = None):
         self.structure = structure
-        self.problem = StagewiseProblem(structure, solver, options, layout)
+        self.problem = make_problem(structure, solver, options, layout)
         self.solver = self.problem.solver
         self._step = self.problem.to_function()
 

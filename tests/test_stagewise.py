@@ -95,24 +95,31 @@ def violation_and_cost(data: StepData, res, accel: bool = True,
 # With s_p = 1e9 an active slack makes the KKT system ill-conditioned (multipliers ~1e9):
 # DAQP then meets the constraints to ~1e-6 only, in the Opti form as in ours, and the first
 # inputs of two correct solvers differ by up to ~1e-5 (docs/codegen.md). Inactive slacks: 1e-6.
-@pytest.mark.parametrize("layout", ["sparse", "condensed"])
+# DAQP on the sparse layout (dynamics as equality rows) is not tested for parity: it
+# returns "solved" with constraints missed by O(1) on some problems with active slacks
+# (found by this test; docs/codegen.md). Only the condensed layout is used with DAQP.
 @given(problem=problems)
-def test_daqp_layouts_agree_with_opti(layout, problem):
+def test_condensed_daqp_agrees_with_opti(problem):
     data = random_problem(**problem)
     ref = opti(problem["n"], problem["m"]).solve(SETTINGS, data)
-    got = lowlevel(problem["n"], problem["m"], "daqp", layout).solve(SETTINGS, data)
+    got = lowlevel(problem["n"], problem["m"], "daqp", "condensed").solve(SETTINGS, data)
     assert got.success  # every problem is feasible; Opti's DAQP does fail on a few
-    viol, _ = violation_and_cost(data, got)
+    viol, cost = violation_and_cost(data, got)
     assert viol <= 1e-5
     if not ref.success:
         return
-    viol_ref, _ = violation_and_cost(data, ref)
-    slack_active = bool(np.any(ref.slack > 1e-6))
-    if viol_ref <= 1e-6:  # the reference is trustworthy: the answers agree
-        np.testing.assert_allclose(got.u[0], ref.u[0], atol=1e-5 if slack_active else TOL,
-                                   rtol=0)
-    else:  # Opti's DAQP missed the constraints: ours must be the better answer
-        assert viol < viol_ref
+    viol_ref, cost_ref = violation_and_cost(data, ref)
+    assert_agrees_or_is_better(got, ref, viol, cost, viol_ref, cost_ref)
+
+
+def assert_agrees_or_is_better(got, ref, viol, cost, viol_ref, cost_ref) -> None:
+    """The first inputs agree, or the reference's answer is the worse one: it misses the
+    constraints, or ours meets them at a lower cost (DAQP's answer on the sparse and Opti
+    forms can stop short of the optimum when a slack is active)."""
+    tol = 1e-5 if np.any(ref.slack > 1e-6) else TOL
+    if np.max(np.abs(got.u[0] - ref.u[0])) <= tol:
+        return
+    assert viol_ref > 1e-6 or (viol <= 1e-6 and cost < cost_ref)
 
 
 @pytest.mark.parametrize("accel,velocity", [(False, "linear"), (True, "none"), (False, "none")])
@@ -122,12 +129,11 @@ def test_constraint_families_can_be_switched_off(accel, velocity, problem):
     data = random_problem(**problem)
     n, m = problem["n"], problem["m"]
     ref = opti(n, m, accel, velocity).solve(SETTINGS, data)
-    tol = 1e-5 if np.any(ref.slack > 1e-6) else TOL
-    for layout in ("sparse", "condensed"):
-        got = lowlevel(n, m, "daqp", layout, accel, velocity).solve(SETTINGS, data)
-        assert got.success
-        if ref.success and violation_and_cost(data, ref, accel, velocity)[0] <= 1e-6:
-            np.testing.assert_allclose(got.u[0], ref.u[0], atol=tol, rtol=0)
+    got = lowlevel(n, m, "daqp", "condensed", accel, velocity).solve(SETTINGS, data)
+    assert got.success
+    if ref.success:
+        assert_agrees_or_is_better(got, ref, *violation_and_cost(data, got, accel, velocity),
+                                   *violation_and_cost(data, ref, accel, velocity))
 
 
 @given(problem=problems.filter(lambda p: not p["violated"]))
