@@ -31,8 +31,17 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a scenario in closed loop")
     run.add_argument("scenario", type=Path, help="scenario YAML file")
     run.add_argument("--out", type=Path, help="output folder (default: a new cache folder)")
-    run.add_argument("--backend", help="override controller.backend")
+    run.add_argument("--backend", help="override controller.backend: compiled or opti")
+    run.add_argument("--cache-dir", type=Path,
+                     help="folder of generated solvers (default: $MPC_CASADI_CODEGEN_CACHE "
+                          "or the cache folder)")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+
+    cg = sub.add_parser("codegen", help="generate and compile the MPC step to C, with a "
+                                        "standalone real-time driver")
+    cg.add_argument("config", type=Path,
+                    help="scenario YAML, or a YAML with only a 'controller' mapping")
+    cg.add_argument("--out", type=Path, required=True, help="folder to write to")
 
     bench = sub.add_parser("bench", help="run a benchmark")
     bench.add_argument("kind", help="benchmark kind: " + (", ".join(BENCHMARKS) or "none yet"))
@@ -68,7 +77,7 @@ def cmd_run(args) -> int:
 
     scenario = _with_backend(load_scenario(args.scenario), args.backend, args.scenario)
     out = prepare_dir(args.out or default_run_dir(scenario.name))
-    controller = build_controller(scenario)
+    controller = build_controller(scenario, cache_dir=args.cache_dir)
     steps = int(round(scenario.duration / scenario.controller.tau))
     bar, update = _progress(steps)
     try:
@@ -100,10 +109,18 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_codegen(args) -> int:
+    from .codegen.command import codegen
+
+    for line in codegen(args.config, args.out):
+        print(line)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        return {"run": cmd_run, "bench": cmd_bench}[args.command](args)
+        return {"run": cmd_run, "bench": cmd_bench, "codegen": cmd_codegen}[args.command](args)
     except UserError as err:
         print(f"mpc-casadi: {err}", file=sys.stderr)
         return 2

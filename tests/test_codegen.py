@@ -156,6 +156,8 @@ def test_readme_command_builds_a_driver_that_replays_recorded_steps(tmp_path, co
     assert summary["steps"] == 30 and summary["failures"] == 0
     assert summary["median_us"] <= summary["p99_us"] <= summary["max_us"]
     first = np.loadtxt(tmp_path / "u.txt")
+    assert np.all(first[:, 2] == 0)
+    first = first[:, :2]
     expected = np.array([compiled.solve(SETTINGS, d).u[0] for d in problems])
     np.testing.assert_allclose(first, expected, atol=1e-12)
     assert len(np.loadtxt(tmp_path / "t.csv", skiprows=1)) == 30

@@ -156,6 +156,7 @@ int main(int argc, char** argv) {
   double p[NP], U[2 * N], X[2 * (N + 1)], S[M + 1];
   double* times = malloc(sizeof(double) * steps);
   double* first = malloc(sizeof(double) * 2 * steps); /* u(k) of each step */
+  int* flags = malloc(sizeof(int) * steps);
   res[0] = U; res[1] = X; res[2] = S;
   int mem = mpc_step_checkout();
   long misses = 0, failures = 0;
@@ -172,6 +173,7 @@ int main(int argc, char** argv) {
     double t1 = now_us();
     times[k] = t1 - t0;
     if (flag) failures++;
+    flags[k] = flag;
     first[2 * k] = U[0];
     first[2 * k + 1] = U[1];
     if (period > 0) {
@@ -193,7 +195,8 @@ int main(int argc, char** argv) {
   if (outputs_path) {
     FILE* f = fopen(outputs_path, "w");
     if (!f) { fprintf(stderr, "%s: cannot write\n", outputs_path); return 2; }
-    for (k = 0; k < steps; ++k) fprintf(f, "%.17g %.17g\n", first[2 * k], first[2 * k + 1]);
+    for (k = 0; k < steps; ++k)
+      fprintf(f, "%.17g %.17g %d\n", first[2 * k], first[2 * k + 1], flags[k]);
     fclose(f);
   }
   qsort(times, steps, sizeof(double), cmp);

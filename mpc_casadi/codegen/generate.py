@@ -23,7 +23,7 @@ FUNCTION = "mpc_step"
 LIBRARY = "libmpc_step.so"
 DRIVER = "mpc_driver"
 #: Bumped whenever the generated folder's content changes for the same structure.
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 
 
 @dataclass(frozen=True)
@@ -187,7 +187,8 @@ runs the step at a fixed rate (default 1000 Hz; 0 = back to back) over the param
 vectors in FILE (binary: int64 count, int64 length, then count x length doubles, as
 written by `mpc_casadi.codegen.driver.write_inputs`), or without `--inputs` over a
 synthetic closed loop (straight reference, 3 walls), and prints per-step solve times
-(`--times`), the first input u(k) of each step (`--outputs`), and a summary line: steps,
+(`--times`), the first input u(k) and the return flag of each step (`--outputs`), and a
+summary line: steps,
 median, p99 and max solve time, deadline misses
 (solve time beyond the period), solver failures.
 
