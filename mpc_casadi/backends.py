@@ -19,7 +19,7 @@ from .mpc import MpcSettings, MpcStructure, OptiMpc, StepData, StepResult
 from .stagewise import STAGEWISE_SOLVERS, StagewiseMpc
 
 
-class Backend(Protocol):
+class MpcBackend(Protocol):
     """What the :class:`~mpc_casadi.controller.Controller` calls every step."""
 
     def solve(self, settings: MpcSettings, data: StepData) -> StepResult: ...
@@ -41,7 +41,7 @@ def compiled_unsupported(structure: MpcStructure) -> str | None:
 
 def make_backend(structure: MpcStructure, kind: str = "compiled",
                  cache_dir: Path | str | None = None,
-                 notify: Callable[[str], None] = stderr_line) -> Backend:
+                 notify: Callable[[str], None] = stderr_line) -> MpcBackend:
     """The backend ``kind`` for ``structure``, falling back to in-process with one line."""
     if kind == "opti":
         return in_process(structure)
@@ -59,7 +59,7 @@ def make_backend(structure: MpcStructure, kind: str = "compiled",
     return in_process(structure)
 
 
-def in_process(structure: MpcStructure) -> Backend:
+def in_process(structure: MpcStructure) -> MpcBackend:
     """Opti, except for HPIPM, which only takes the stage-wise formulation."""
     if structure.solver == "hpipm":
         return StagewiseMpc(structure)

@@ -40,6 +40,8 @@ class CondensedProblem:
         self._T = ca.DM(ca.sparsify(ca.DM(cum)))
         self._L = self._T if self.increments else ca.DM.eye(2 * n)
         self._G = ca.DM(ca.sparsify(ca.DM(cum @ (cum if self.increments else np.eye(2 * n)))))
+        self._GtG = ca.mtimes(self._G.T, self._G)
+        self._LtL = ca.mtimes(self._L.T, self._L)
         self.n_z = 2 * n + m
         self._build_qp_data()
 
@@ -55,9 +57,13 @@ class CondensedProblem:
         weights = ca.vertcat(ca.repmat(P["q"], 2 * (n - 1), 1), ca.repmat(P["s"], 2, 1))
         u_ref = P["feedforward"] / tau * (ref[2:] - ref[:-2])
         G, L = self._G, self._L
-        wg = ca.mtimes(ca.diag(weights), G)
-        h_v = 2 * (tau**2 * ca.mtimes(G.T, wg) + P["r"] * ca.mtimes(L.T, L))
-        g_v = 2 * (tau * ca.mtimes(wg.T, a - ref[2:]) + P["r"] * ca.mtimes(L.T, c_u - u_ref))
+        # H is a weighted sum of constant matrices: q G'G over all steps, (s - q) for the
+        # terminal one, r L'L; only the scalars are runtime (no matrix product per call).
+        g_last = G[-2:, :]
+        h_v = 2 * (tau**2 * (P["q"] * self._GtG + (P["s"] - P["q"]) * ca.mtimes(g_last.T, g_last))
+                   + P["r"] * self._LtL)
+        g_v = 2 * (tau * ca.mtimes(G.T, weights * (a - ref[2:]))
+                   + P["r"] * ca.mtimes(L.T, c_u - u_ref))
         H = ca.diagcat(h_v, 2 * P["slack_weight"] * ca.MX.eye(m)) if m else h_v
         g = ca.vertcat(g_v, ca.DM.zeros(m))
 

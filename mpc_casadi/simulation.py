@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .backends import Backend, make_backend, stderr_line
+from .backends import MpcBackend, make_backend, stderr_line
 from .config import Scenario
 from .controller import Controller, ControllerState, Outcome
 from .model import point_position, rk4_unicycle, wheels_to_unicycle
@@ -30,7 +30,7 @@ from .reference import TimedPath
 from .terminal import terminal_scalar
 
 
-def build_controller(scenario: Scenario, backend: Backend | None = None,
+def build_controller(scenario: Scenario, backend: MpcBackend | None = None,
                      cache_dir: Path | None = None,
                      notify: Callable[[str], None] = stderr_line) -> Controller:
     """The controller a scenario asks for; its backend from ``controller.backend`` unless

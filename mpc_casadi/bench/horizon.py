@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..backends import Backend
+from ..backends import MpcBackend
 from ..config import Scenario, scenario_from_dict
 from ..mpc import MpcSettings, MpcStructure, OptiMpc, StepData, StepResult, pack_parameters
 from ..stagewise import StagewiseMpc
@@ -53,7 +53,7 @@ def bench_scenario(horizon: int, steps: int) -> Scenario:
 class _Recorder:
     """Passes solves through and keeps their inputs."""
 
-    def __init__(self, inner: Backend):
+    def __init__(self, inner: MpcBackend):
         self.inner = inner
         self.calls: list[tuple[MpcSettings, StepData]] = []
 
@@ -88,7 +88,7 @@ class Row:
     max_du0: float
 
 
-def time_backend(backend: Backend, calls, reference: list[np.ndarray]
+def time_backend(backend: MpcBackend, calls, reference: list[np.ndarray]
                  ) -> tuple[np.ndarray, int, float]:
     """Solve times [us] of the successful steps, the failure count, and the largest
     |u0 - u0_default| over the successful steps."""

@@ -23,7 +23,7 @@ FUNCTION = "mpc_step"
 LIBRARY = "libmpc_step.so"
 DRIVER = "mpc_driver"
 #: Bumped whenever the generated folder's content changes for the same structure.
-FORMAT_VERSION = 3
+FORMAT_VERSION = 4
 
 
 @dataclass(frozen=True)
