@@ -1,4 +1,7 @@
-"""The MPC of :mod:`mpc_casadi.mpc` as a low-level, stage-wise ``casadi.qpsol`` problem.
+"""The MPC of :mod:`mpc_casadi.mpc` as low-level ``casadi.qpsol`` problems (OCP, sparse).
+
+The condensed layout, the default for DAQP, is in :mod:`mpc_casadi.condensed`;
+:func:`make_problem` picks the builder of a layout.
 
 Same description (:class:`MpcStructure`), same runtime inputs (:class:`MpcSettings`,
 :class:`StepData`, one parameter vector), same answer as :class:`OptiMpc`, but laid out
@@ -145,14 +148,13 @@ class StagewiseProblem:
         if self.solver == "hpipm" and self.layout != "ocp":
             raise ValueError("HPIPM needs the 'ocp' layout")
         self.dims = stage_dims(structure)
-        self.increments = False
         self.p = ca.MX.sym("p", parameter_size(structure))
         P = _unpack_symbolic(structure, self.p)
         b = _Builder()
         if self.layout == "ocp":
             self._ocp(b, P)
         elif self.layout == "sparse":
-            self._sparse(b, P, condensed=False)
+            self._sparse(b, P)
         else:
             raise ValueError("the condensed layout is built by make_problem (CondensedProblem)")
         wv, gv = ca.vertcat(*b.w), ca.vertcat(*b.g)
@@ -169,8 +171,7 @@ class StagewiseProblem:
         self.constraint_function = ca.Function("mpc_g", [wv, self.p], [gv, b.cost])
         self.n_w = wv.numel()
 
-    def _stage_terms(self, b: _Builder, P, k: int, u, last, xi, slack,
-                     accel: bool = True) -> None:
+    def _stage_terms(self, b: _Builder, P, k: int, u, last, xi, slack) -> None:
         """Stage-k constraints shared by the layouts (xi = xi(k), last = u(k-1))."""
         s = self.structure
         n, m = s.horizon, s.n_slots
@@ -178,7 +179,7 @@ class StagewiseProblem:
             a = wheel_matrix_symbolic(P["theta"][k], P["epsilon"], P["wheel_radius"],
                                       P["wheel_distance"])
             b.con(a @ u, ca.repmat(P["omega_min"], 2, 1), ca.repmat(P["omega_max"], 2, 1))
-        if k < n and s.acceleration_constraints and accel:
+        if k < n and s.acceleration_constraints:
             b.con(u - last, ca.repmat(-P["du_max"], 2, 1), ca.repmat(P["du_max"], 2, 1))
         if k >= 1:
             for j in range(m):
@@ -219,30 +220,18 @@ class StagewiseProblem:
             self._stage_terms(b, P, k, u, last, xi, slack)
             x = nxt
 
-    def _sparse(self, b: _Builder, P, condensed: bool) -> None:
+    def _sparse(self, b: _Builder, P) -> None:
         s = self.structure
         n, m = s.horizon, s.n_slots
         self.index_x, self.index_u = [None], []
         us, xis = [], [P["xi0"]]
-        # Condensed with acceleration limits: the variables are the input increments, so
-        # |u_i - u_{i-1}| <= du_max become simple bounds (DAQP's cheapest constraint kind).
-        increments = condensed and s.acceleration_constraints
-        self.increments = increments
         for k in range(n):
-            if increments:
-                du, iu = b.var(f"du{k}", 2, -P["du_max"] * ca.DM.ones(2),
-                               P["du_max"] * ca.DM.ones(2))
-                u = (P["u_last"] if k == 0 else us[-1]) + du
-            else:
-                u, iu = b.var(f"u{k}", 2)
+            u, iu = b.var(f"u{k}", 2)
+            xi, ix = b.var(f"xi{k + 1}", 2)
             us.append(u)
+            xis.append(xi)
             self.index_u.append(iu)
-            if condensed:  # xi(k+1) as an expression of the inputs: no state variables
-                xis.append(xis[-1] + P["tau"] * u)
-            else:
-                xi, ix = b.var(f"xi{k + 1}", 2)
-                xis.append(xi)
-                self.index_x.append(ix)
+            self.index_x.append(ix)
         slack, self.index_s = b.var("s", m, 0.0, 1.0)
         for k in range(n + 1):
             xi = xis[k]
@@ -250,11 +239,9 @@ class StagewiseProblem:
                 b.cost += (P["s"] if k == n else P["q"]) * ca.sumsqr(xi - P["ref"][k])
             if k < n:
                 b.cost += P["r"] * ca.sumsqr(us[k] - _u_ref(P, k))
-                if not condensed:
-                    b.con(xi + P["tau"] * us[k] - xis[k + 1], 0, 0)
+                b.con(xi + P["tau"] * us[k] - xis[k + 1], 0, 0)
             last = (P["u_last"] if k == 0 else us[k - 1]) if k < n else None
-            self._stage_terms(b, P, k, us[k] if k < n else None, last, xi, slack,
-                              accel=not increments)
+            self._stage_terms(b, P, k, us[k] if k < n else None, last, xi, slack)
         if m:
             b.cost += P["slack_weight"] * ca.sumsqr(slack)
 
@@ -265,14 +252,9 @@ class StagewiseProblem:
         w = self.qp(p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)["x"]
         P = _unpack_symbolic(self.structure, p)
         U = ca.horzcat(*[w[iu.tolist()] for iu in self.index_u])
-        if self.layout == "condensed" and self.increments:
-            U = P["u_last"] + ca.cumsum(U, 1)
-        if self.layout == "condensed":
-            X = ca.horzcat(P["xi0"], P["xi0"] + P["tau"] * ca.cumsum(U, 1))
-        else:
-            shift = P["xi0"] if self.layout == "ocp" else 0
-            X = ca.horzcat(*[P["xi0"] if ix is None else w[ix.tolist()] + shift
-                             for ix in self.index_x])
+        shift = P["xi0"] if self.layout == "ocp" else 0
+        X = ca.horzcat(*[P["xi0"] if ix is None else w[ix.tolist()] + shift
+                         for ix in self.index_x])
         S = w[self.index_s.tolist()] if self.structure.n_slots else ca.MX(0, 1)
         # cse: common subexpressions once, which keeps the generated C short
         return ca.Function(name, [p], [U, X, S], ["p"], ["U", "X", "S"], {"cse": True})
