@@ -252,13 +252,18 @@ def _plot(rows, keys, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 5.5))
+    fig, ax = plt.subplots(figsize=(9, 6))
+    # colour per solver, line style per backend: 15 series stay apart
+    solvers = list(dict.fromkeys(k[1] for k in keys))
+    styles = {"compiled": "-", "c-driver": "--", "opti": ":", "in-process": "-.",
+              "do-mpc": (0, (5, 1, 1, 1))}
     for key in keys:
         pts = sorted((r.N, r.median_us) for r in rows
                      if (r.backend, r.solver, r.layout) == key and np.isfinite(r.median_us))
         if pts:
             ns, ts = zip(*pts, strict=True)
-            ax.plot(ns, ts, "o-", label=" / ".join(key))
+            ax.plot(ns, ts, marker="o", ms=4, linestyle=styles.get(key[0], "-"),
+                    color=f"C{solvers.index(key[1])}", label=" / ".join(key))
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("horizon N")
@@ -268,6 +273,14 @@ def _plot(rows, keys, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def read_csv(path: Path) -> list[Row]:
+    """Rows of a horizon.csv, e.g. to redraw its plot."""
+    with open(path) as f:
+        return [Row(r["backend"], r["solver"], r["layout"], int(r["N"]), float(r["median_us"]),
+                    float(r["p99_us"]), int(r["steps"]), int(r["failures"]),
+                    float(r["max_du0"])) for r in csv.DictReader(f)]
 
 
 def main(out_dir: Path, quick: bool = False) -> None:
