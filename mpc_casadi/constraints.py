@@ -62,29 +62,47 @@ def obstacle_half_planes(
     return h, l, np.full(len(centres), margin)
 
 
+def wall_lines(p_a, p_b, position) -> tuple[np.ndarray, np.ndarray]:
+    """Maximally-violated lines of segments (p_a, p_b) seen from ``position`` (Section 3.7.2).
+
+    p_a, p_b: endpoints (m, 2); position (2,). Returns unit normals h (m, 2) and offsets
+    l (m,) with h . position <= l, each segment on the far side (touching its line):
+    the closest endpoint's line when the projection falls outside the segment, the
+    segment's own line when inside. A position on a segment gets the segment's own normal;
+    a degenerate segment (p_a == p_b) under the position gets +x.
+    """
+    p_a = np.asarray(p_a, dtype=float).reshape(-1, 2)
+    p_b = np.asarray(p_b, dtype=float).reshape(-1, 2)
+    pos = np.asarray(position, dtype=float).reshape(2)
+    ab = p_b - p_a
+    outside = (np.einsum("ij,ij->i", pos - p_a, ab) <= 0) | (
+        np.einsum("ij,ij->i", pos - p_b, -ab) <= 0)
+    normal = np.stack([p_a[:, 1] - p_b[:, 1], p_b[:, 0] - p_a[:, 0]], axis=1)
+    unit_normal = _unit(normal, np.array([1.0, 0.0]))
+
+    near_a = np.linalg.norm(pos - p_a, axis=1) <= np.linalg.norm(pos - p_b, axis=1)
+    closest = np.where(near_a[:, None], p_a, p_b)
+    h_out = _unit(closest - pos, unit_normal)  # on the endpoint: the segment's normal
+    l_out = np.einsum("ij,ij->i", h_out, closest)
+
+    h_in = unit_normal
+    norm = np.maximum(np.linalg.norm(normal, axis=1), 1e-300)
+    l_in = (p_b[:, 0] * p_a[:, 1] - p_a[:, 0] * p_b[:, 1]) / norm
+    flip = h_in @ pos > l_in  # Eq. 3.70: take the half-plane that holds the robot
+    h_in = np.where(flip[:, None], -h_in, h_in)
+    l_in = np.where(flip, -l_in, l_in)
+    return np.where(outside[:, None], h_out, h_in), np.where(outside, l_out, l_in)
+
+
 def wall_line(p_a, p_b, position) -> tuple[np.ndarray, float]:
     """Maximally-violated line of segment (p_a, p_b) seen from ``position`` (Section 3.7.2).
 
     Returns a unit normal h and offset l with h . position <= l, the segment on the far side
     (touching the line). A position on the segment gets the segment's own normal.
+    One-segment form of :func:`wall_lines`.
     """
-    p_a, p_b, pos = (np.asarray(v, dtype=float) for v in (p_a, p_b, position))
-    ab = p_b - p_a
-    outside = np.dot(pos - p_a, ab) <= 0 or np.dot(pos - p_b, -ab) <= 0
-    if outside:
-        closest = p_a if np.linalg.norm(pos - p_a) <= np.linalg.norm(pos - p_b) else p_b
-        h = closest - pos
-        if np.linalg.norm(h) < 1e-12:  # standing on the endpoint: the segment's normal
-            h = np.array([p_a[1] - p_b[1], p_b[0] - p_a[0]])
-        h = h / np.linalg.norm(h)
-        return h, float(h @ closest)
-    h = np.array([p_a[1] - p_b[1], p_b[0] - p_a[0]])
-    l = p_b[0] * p_a[1] - p_a[0] * p_b[1]
-    norm = np.linalg.norm(h)
-    h, l = h / norm, l / norm
-    if h @ pos > l:  # Eq. 3.70: take the half-plane that holds the robot
-        h, l = -h, -l
-    return h, float(l)
+    h, l = wall_lines(p_a, p_b, position)
+    return h[0], float(l[0])
 
 
 def segment_distance(points: np.ndarray, p_a, p_b) -> np.ndarray:

@@ -1,0 +1,74 @@
+"""Line constraints from perceived convex chains (thesis 3.7.2).
+
+Each segment of a chain gets its maximally-violated line from
+:func:`mpc_casadi.constraints.wall_lines` (closest endpoint when the robot's projection
+falls outside the segment, the segment's own line when inside). A convex chain then needs
+one line only: among its segments' lines, those that leave the whole chain on the far side,
+the one farthest from the robot ("maximally violated", it frees the most space). When no
+line of a chain covers all of it (the robot inside its hull), every segment keeps its own.
+
+The constraints that bind are the closest ones: :func:`select_lines` keeps at most
+``n_max`` of them, nearest first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..constraints import wall_lines
+
+#: A vertex counts as on the far side when h . v >= l - COVER_TOL [m] (noise in the fit).
+COVER_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class LineConstraints:
+    """Chosen half-planes h . xi <= l, nearest first."""
+
+    h: np.ndarray
+    """Unit normals (k, 2), pointing from the robot towards the obstacle."""
+    l: np.ndarray
+    """Offsets (k,) [m]: the line touches the segment (no robot radius added)."""
+    segments: np.ndarray
+    """(k, 2, 2) the segment whose line it is: the controller's :func:`wall_line` of this
+    segment from the same position gives back the same line."""
+    distance: np.ndarray
+    """Distance of the robot from each line (k,) [m]."""
+
+
+def chain_lines(segments: np.ndarray, chain_of: np.ndarray, position) -> LineConstraints:
+    """One line per convex chain (or per segment where a chain cannot be covered by one).
+
+    segments (s, 2, 2), chain_of (s,) the chain index of each segment, position (2,).
+    """
+    segments = np.asarray(segments, dtype=float).reshape(-1, 2, 2)
+    pos = np.asarray(position, dtype=float)
+    if len(segments) == 0:
+        return LineConstraints(np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2, 2)), np.zeros(0))
+    h, l = wall_lines(segments[:, 0], segments[:, 1], pos)
+    dist = l - h @ pos
+    # covers[i, j]: line i leaves both endpoints of segment j on its far side.
+    ends = h @ segments.reshape(-1, 2).T  # (s, 2s)
+    far = (ends >= l[:, None] - COVER_TOL).reshape(len(h), -1, 2).all(axis=2)
+    same = chain_of[:, None] == chain_of[None, :]
+    covers_chain = np.all(far | ~same, axis=1)  # (s,)
+    chains = np.unique(chain_of)
+    keep = []
+    for c in chains:
+        members = np.flatnonzero(chain_of == c)
+        ok = members[covers_chain[members]]
+        if len(ok):
+            keep.append(int(ok[np.argmax(dist[ok])]))
+        else:
+            keep.extend(int(m) for m in members)
+    keep = np.asarray(keep, dtype=int)
+    return LineConstraints(h[keep], l[keep], segments[keep], dist[keep])
+
+
+def select_lines(lines: LineConstraints, n_max: int) -> LineConstraints:
+    """The ``n_max`` nearest lines (the ones that bind first), nearest first."""
+    order = np.argsort(lines.distance, kind="stable")[: max(n_max, 0)]
+    return LineConstraints(lines.h[order], lines.l[order], lines.segments[order],
+                           lines.distance[order])

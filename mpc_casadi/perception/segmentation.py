@@ -1,0 +1,187 @@
+"""Segmentation and convexification of a laser scan (thesis 3.1, ``obstacle_mpc``).
+
+1. **Segmentation**: consecutive returns farther apart than an adaptive breakpoint
+   distance (Borges and Aldon's, which grows with range and with the angle between the
+   beams, so a wall seen at a grazing angle stays one cluster) start a new cluster. Beams
+   without a return are skipped, so a few dropouts do not split an object.
+2. **Lines**: each cluster becomes a polyline by iterative end-point fit (split until every
+   point is within ``line_tolerance`` of its chord).
+3. **Convexification**: a polyline is split at its concave vertices (seen from the sensor,
+   the chain turns left there, as at the corner of a room), leaving convex chains. One
+   half-plane can separate the sensor from a whole convex chain (:mod:`.lines`).
+
+Input and output are arrays; nothing is kept between scans.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .laser import Scan
+
+
+@dataclass(frozen=True)
+class SegmentationParams:
+    """Thresholds of the segmentation (chosen; the thesis does not give them)."""
+
+    min_gap: float = 0.15
+    """Smallest breakpoint distance between consecutive returns [m]."""
+    incidence_deg: float = 10.0
+    """Smallest incidence angle lambda of a surface still kept as one cluster [deg]."""
+    noise_std: float = 0.0
+    """Range noise; adds 3 sigma to the breakpoint distance [m]."""
+    min_points: int = 3
+    """Clusters with fewer returns are dropped as noise."""
+    line_tolerance: float = 0.05
+    """Largest distance of a return from its line in the polyline fit [m]; at least
+    4 ``noise_std``, so noise alone does not split a line."""
+    concave_tolerance_deg: float = 5.0
+    """Left turns smaller than this are treated as straight (noise), not concave [deg]."""
+
+
+@dataclass(frozen=True)
+class Clusters:
+    """Returns of one scan grouped into clusters, contiguous in (rotated) scan order."""
+
+    points: np.ndarray
+    """Returns (p, 2) [m], counter-clockwise around the sensor."""
+    ranges: np.ndarray
+    """Their ranges (p,) [m]."""
+    beams: np.ndarray
+    """Their beam indices (p,)."""
+    bounds: np.ndarray
+    """(c, 2) start and stop index into ``points`` of each cluster."""
+
+    def __len__(self) -> int:
+        return len(self.bounds)
+
+    def cluster(self, i: int) -> np.ndarray:
+        a, b = self.bounds[i]
+        return self.points[a:b]
+
+
+def segment(scan: Scan, params: SegmentationParams, angle_step: float) -> Clusters:
+    """Group the returns of ``scan`` into clusters (breakpoint detection)."""
+    idx = np.flatnonzero(scan.valid)
+    n_beams = len(scan.ranges)
+    if len(idx) == 0:
+        return Clusters(np.zeros((0, 2)), np.zeros(0), np.zeros(0, dtype=int),
+                        np.zeros((0, 2), dtype=int))
+    pts = scan.points()[idx]
+    rng = scan.ranges[idx]
+    # Gap after each return to the next one, cyclically (the scan closes on itself).
+    nxt = np.roll(np.arange(len(idx)), -1)
+    beams_between = (idx[nxt] - idx) % n_beams
+    beams_between[beams_between == 0] = n_beams  # a single return: the gap is the whole turn
+    dphi = beams_between * angle_step
+    lam = math.radians(params.incidence_deg)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        adaptive = rng * np.sin(dphi) / np.sin(lam - dphi)
+    d_max = np.where(dphi < lam, np.maximum(adaptive, params.min_gap) + 3.0 * params.noise_std,
+                     -np.inf)
+    gap = np.linalg.norm(pts[nxt] - pts, axis=1)
+    breaks = np.flatnonzero(gap > d_max)  # a cluster ends after each of these
+    if len(breaks) == 0:  # one closed cluster around the sensor: cut it at the widest gap
+        breaks = np.array([int(np.argmax(gap))])
+    # Rotate so that the first cluster starts right after a break (wrap-around clusters
+    # become contiguous).
+    shift = int(breaks[-1]) + 1
+    pts, rng, idx = np.roll(pts, -shift, axis=0), np.roll(rng, -shift), np.roll(idx, -shift)
+    ends = (breaks - shift) % len(idx) + 1
+    ends = np.sort(ends)
+    starts = np.concatenate([[0], ends[:-1]])
+    bounds = np.stack([starts, ends], axis=1)
+    bounds = bounds[(bounds[:, 1] - bounds[:, 0]) >= params.min_points]
+    return Clusters(pts, rng, idx, bounds.astype(int))
+
+
+def free_edges(clusters: Clusters, n_beams: int) -> np.ndarray:
+    """(c,) whether both ends of each cluster are in front of their neighbouring beams (no
+    return there, or a farther one). A cluster whose end is hidden behind something nearer
+    has an unreliable extent: a wall seen between two pedestrians appears to move with
+    their shadows (``find_moving_objects`` checks the same at the edges)."""
+    if len(clusters) == 0:
+        return np.zeros(0, dtype=bool)
+    p = len(clusters.points)
+    starts, stops = clusters.bounds[:, 0], clusters.bounds[:, 1]
+    ok = np.ones(len(starts), dtype=bool)
+    for end, nb in ((starts, (starts - 1) % p), (stops - 1, stops % p)):
+        gap = np.abs(clusters.beams[nb] - clusters.beams[end])
+        adjacent = (gap == 1) | (gap == n_beams - 1)
+        ok &= ~(adjacent & (clusters.ranges[nb] < clusters.ranges[end]))
+    return ok
+
+
+def polyline(points: np.ndarray, tolerance: float) -> np.ndarray:
+    """Indices of the vertices of the iterative end-point fit of ``points`` (p, 2)."""
+    n = len(points)
+    if n <= 2:
+        return np.arange(n)
+    keep = np.zeros(n, dtype=bool)
+    keep[[0, n - 1]] = True
+    stack = [(0, n - 1)]
+    while stack:
+        a, b = stack.pop()
+        if b - a < 2:
+            continue
+        chord = points[b] - points[a]
+        rel = points[a + 1 : b] - points[a]
+        length = math.hypot(chord[0], chord[1])
+        if length > 1e-12:
+            dist = np.abs(chord[0] * rel[:, 1] - chord[1] * rel[:, 0]) / length
+        else:
+            dist = np.hypot(rel[:, 0], rel[:, 1])
+        k = int(np.argmax(dist))
+        if dist[k] > tolerance:
+            m = a + 1 + k
+            keep[m] = True
+            stack.extend(((a, m), (m, b)))
+    return np.flatnonzero(keep)
+
+
+def convex_chains(vertices: np.ndarray, concave_tolerance_deg: float = 5.0) -> list[np.ndarray]:
+    """Split a polyline (v, 2), ordered counter-clockwise around the sensor, at its concave
+    vertices (left turns); returns the vertex arrays of the convex chains, sharing the
+    vertices where they were split."""
+    if len(vertices) <= 2:
+        return [vertices]
+    e = np.diff(vertices, axis=0)
+    e1, e2 = e[:-1], e[1:]
+    cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    norms = np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
+    concave = cross > math.sin(math.radians(concave_tolerance_deg)) * norms
+    cuts = np.flatnonzero(concave) + 1  # vertex indices where a new chain starts
+    bounds = np.concatenate([[0], cuts, [len(vertices) - 1]])
+    return [vertices[a : b + 1] for a, b in zip(bounds[:-1], bounds[1:], strict=True)]
+
+
+def cluster_chains(clusters: Clusters, params: SegmentationParams,
+                   which: np.ndarray | None = None) -> tuple[list[np.ndarray], np.ndarray]:
+    """Polyline and convexify the clusters (all, or the indices in ``which``).
+
+    Returns the convex chains (each (v, 2) vertices, v >= 2) and, for each, the index of the
+    cluster it came from.
+    """
+    chains, owner = [], []
+    tolerance = max(params.line_tolerance, 4.0 * params.noise_std)
+    indices = range(len(clusters)) if which is None else which
+    for i in indices:
+        pts = clusters.cluster(int(i))
+        verts = pts[polyline(pts, tolerance)]
+        for chain in convex_chains(verts, params.concave_tolerance_deg):
+            if len(chain) >= 2:
+                chains.append(chain)
+                owner.append(int(i))
+    return chains, np.asarray(owner, dtype=int)
+
+
+def chain_segments(chains: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """All segments of the chains (s, 2, 2) and, for each, its chain index (s,)."""
+    if not chains:
+        return np.zeros((0, 2, 2)), np.zeros(0, dtype=int)
+    segs = [np.stack([c[:-1], c[1:]], axis=1) for c in chains]
+    which = [np.full(len(s), j) for j, s in enumerate(segs)]
+    return np.concatenate(segs), np.concatenate(which)
