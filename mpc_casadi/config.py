@@ -17,6 +17,8 @@ import yaml
 from pydantic import ConfigDict, Field, ValidationError
 from pydantic.dataclasses import dataclass
 
+from .errors import UserError
+
 _STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
 Positive = Annotated[float, Field(gt=0)]
@@ -32,7 +34,7 @@ Solver = Literal["daqp", "osqp", "ipopt"]
 ReferenceMode = Literal["track", "goals"]
 
 
-class ScenarioError(ValueError):
+class ScenarioError(UserError):
     """Bad input in a scenario file; ``str(err)`` is the one line shown to the user."""
 
 
@@ -74,6 +76,9 @@ class ControllerConfig:
     """Terminal weight s, S = s*I, or ``riccati`` to solve Eq. 3.13 for it."""
     slack_weight: Positive = 1e9
     """Slack penalty s_p (Eq. 5.12)."""
+    feedforward: bool = True
+    """Penalise u - u_ref (u_ref: the reference's own velocity) instead of u (Eq. 3.29):
+    no steady lag behind a moving reference. Identical to Eq. 3.29 for a fixed goal."""
     velocity_constraints: VelocityConstraints = "linear"
     """``linear``: wheel speeds (Eq. 3.50-3.58); ``quadratic``: ||u|| <= v_max (Eq. 3.45)."""
     acceleration_constraints: bool = True
