@@ -72,7 +72,9 @@ def perceive(params: PerceptionParams, state: tracking.TrackerState, pose, posit
                                                params.tracker.max_diameter, free)
     state, track_of = tracking.update(state, det, dt, params.tracker)
     moving = state.moving(params.tracker)
-    dynamic_clusters = det_cluster[(track_of >= 0) & moving[np.maximum(track_of, 0)]]
+    det_moving = np.zeros(len(det), dtype=bool)
+    det_moving[track_of >= 0] = moving[track_of[track_of >= 0]]
+    dynamic_clusters = det_cluster[det_moving]
     static = np.setdiff1d(np.arange(len(clusters)), dynamic_clusters)
     chains, _ = segmentation.cluster_chains(clusters, seg_params, static)
     segs, chain_of = segmentation.chain_segments(chains)

@@ -168,15 +168,18 @@ def social_half_planes(centres, velocity, robot_pred, robot_velocity, ped_radius
                        contact_radius, ps: PersonalSpace):
     """Socially-compliant half-planes along the horizon (Eq. 3.89, Fig. 3.10).
 
-    centres: predicted pedestrian centres (N+1, 2); velocity (2,); robot_pred, robot_velocity:
-    predicted P and its velocity (N+1, 2); contact_radius: the virtual box as the MPC sees it
-    (r_robot + r_pedestrian + epsilon) [m]. Returns (h, l, dl) like
+    centres: predicted pedestrian centres (..., N+1, 2); velocity (..., 2); robot_pred,
+    robot_velocity: predicted P and its velocity (N+1, 2); ped_radius, contact_radius (...,):
+    the pedestrian's circle and the virtual box as the MPC sees it (r_robot + r_pedestrian
+    + epsilon) [m]. Leading axes are pedestrians. Returns (h, l, dl) like
     :func:`mpc_casadi.constraints.obstacle_half_planes`: h . xi <= l is the tangent at P1,
     dl = Delta l_sl (|h| = 1, so Delta l = Delta l_sl, Eq. 3.75).
     """
     centres = np.asarray(centres, dtype=float)
-    vel = np.broadcast_to(np.asarray(velocity, dtype=float), centres.shape)
+    vel = np.broadcast_to(np.asarray(velocity, dtype=float)[..., None, :], centres.shape)
+    ped_radius = np.asarray(ped_radius, dtype=float)[..., None]
+    contact_radius = np.asarray(contact_radius, dtype=float)[..., None]
     dl, u = delta_l_sl(ps, robot_pred, robot_velocity, centres, vel, ped_radius, contact_radius)
     h = -u
-    l = -(np.einsum("ij,ij->i", u, centres) + contact_radius)
+    l = -(np.einsum("...i,...i->...", u, centres) + contact_radius)
     return h, l, dl

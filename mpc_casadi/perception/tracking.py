@@ -42,13 +42,16 @@ class TrackerParams:
     """EWMA weight of a new velocity measurement [0-1]."""
     ema_radius: float = 0.2
     """EWMA weight of a new radius measurement [0-1]."""
-    max_age: float = 2.0
-    """A track unseen for longer than this expires [s]."""
+    max_age: float = 3.0
+    """A track unseen for longer than this expires [s]. A partly hidden object is unseen
+    too (its extent is unreliable), so this covers the whole shadow of an occluder."""
     min_hits: int = 3
     """Detections before a track is reported [-]."""
-    uncertainty_growth: float = 0.5
+    uncertainty_growth: float = 0.25
     """Growth of the position uncertainty per second unseen [m/s]; it widens the gate and
     inflates the reported radius."""
+    max_uncertainty: float = 0.5
+    """Cap of the uncertainty [m]: the inflated radius is a hard constraint of the MPC."""
     max_speed: float = 3.0
     """Velocity measurements are clipped to this speed (association glitches) [m/s]."""
     moving_speed: float = 0.15
@@ -93,7 +96,7 @@ class TrackerState:
 
     def uncertainty(self, params: TrackerParams) -> np.ndarray:
         """Position uncertainty (k,) [m]: zero when just seen, growing while unseen."""
-        return params.uncertainty_growth * self.unseen
+        return np.minimum(params.uncertainty_growth * self.unseen, params.max_uncertainty)
 
     def confirmed(self, params: TrackerParams) -> np.ndarray:
         return self.hits >= params.min_hits
@@ -155,7 +158,8 @@ def update(state: TrackerState, detections: np.ndarray, dt: float,
     rows = cols = np.zeros(0, dtype=int)
     if k and m:
         cost = np.linalg.norm(pred[:, None, :] - det[None, :, :2], axis=2)
-        gate = params.gate + params.uncertainty_growth * unseen
+        gate = params.gate + np.minimum(params.uncertainty_growth * unseen,
+                                        params.max_uncertainty)
         big = 1e6
         rows, cols = linear_sum_assignment(np.where(cost <= gate[:, None], cost, big))
         ok = cost[rows, cols] <= gate[rows]
@@ -169,8 +173,8 @@ def update(state: TrackerState, detections: np.ndarray, dt: float,
         speed = np.linalg.norm(v_meas, axis=1, keepdims=True)
         v_meas *= np.minimum(1.0, params.max_speed / np.maximum(speed, 1e-12))
         first = (state.hits[rows] == 1)[:, None]
-        velocity[rows] = np.where(
-            first, v_meas, (1 - params.ema_velocity) * velocity[rows] + params.ema_velocity * v_meas)
+        ema = (1 - params.ema_velocity) * velocity[rows] + params.ema_velocity * v_meas
+        velocity[rows] = np.where(first, v_meas, ema)
         position[rows] = pred[rows] + params.ema_position * (z - pred[rows])
         radius[rows] += params.ema_radius * (det[cols, 2] - radius[rows])
         measured[rows] = z
