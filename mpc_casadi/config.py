@@ -27,8 +27,9 @@ Point = tuple[float, float]
 Segment = tuple[Point, Point]
 
 VelocityConstraints = Literal["linear", "quadratic", "both", "none"]
-PositionConstraints = Literal["none", "plain"]
-SensorMode = Literal["ground_truth"]
+PositionConstraints = Literal["none", "plain", "social"]
+SensorMode = Literal["ground_truth", "laser"]
+PassingSide = Literal["left", "right"]
 Backend = Literal["opti"]
 Solver = Literal["daqp", "osqp", "ipopt"]
 ReferenceMode = Literal["track", "goals"]
@@ -98,9 +99,15 @@ class AvoidanceConfig:
     """Obstacle avoidance."""
 
     position_constraints: PositionConstraints = "plain"
-    """``plain``: tangent half-planes to each enlarged obstacle (Eq. 3.68-3.81); ``none``."""
+    """``plain``: tangent half-planes to each enlarged obstacle (Eq. 3.68-3.81);
+    ``social``: tangent at the relative velocity's contact point with the personal-space
+    margin Delta l_sl of Algorithm 1 (Eq. 3.82-3.89); ``none``."""
     safety_distance: NonNegative = 0.3
-    """Margin beyond contact that the slack may relax (Delta l_sl, Eq. 3.75) [m]."""
+    """Margin beyond contact that the slack may relax (Delta l_sl, Eq. 3.75) [m]; for walls,
+    and for pedestrians unless ``social``."""
+    passing_side: PassingSide = "left"
+    """``social`` only: the side of a pedestrian robots pass on, which gets the narrow
+    personal-space limit (thesis: ``left``, d_s = 0.5 m against d_l = 0.8 m)."""
 
 
 @dataclass(config=_STRICT)
@@ -134,11 +141,21 @@ class SensorConfig:
     """What the robot perceives of the obstacles."""
 
     mode: SensorMode = "ground_truth"
-    """``ground_truth``: exact obstacle states within range."""
+    """``ground_truth``: exact obstacle states within range, and the map's walls;
+    ``laser``: a simulated 360-degree laser scans walls and pedestrians; the controller gets
+    tracked objects and line constraints from the scan (thesis 3.1, docs/perception.md)."""
     range: Positive = 10.0
-    """Obstacles farther than this from the robot centre are not seen [m] (thesis 5.6)."""
+    """Obstacles farther than this from the robot centre are not seen; the laser's maximum
+    range [m] (thesis 5.6)."""
     noise_std: NonNegative = 0.0
-    """Standard deviation of Gaussian noise on seen positions [m]."""
+    """Standard deviation of Gaussian noise [m]: on seen positions (``ground_truth``), on
+    each beam's range (``laser``)."""
+    resolution_deg: Annotated[float, Field(gt=0, le=360)] = 0.33
+    """``laser``: angle between beams [deg] (0.33: a SICK TiM561)."""
+    dropout: Annotated[float, Field(ge=0, lt=1)] = 0.0
+    """``laser``: probability that a beam returns nothing [0-1)."""
+    track_max_age: Positive = 3.0
+    """``laser``: a track unseen (hidden or partly hidden) for longer than this expires [s]."""
 
 
 @dataclass(config=_STRICT)

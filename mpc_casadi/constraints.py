@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .perception.social import social_half_planes
+
 
 @dataclass(frozen=True)
 class HalfPlanes:
@@ -113,6 +115,12 @@ def segment_distance(points: np.ndarray, p_a, p_b) -> np.ndarray:
     return np.linalg.norm(points - (p_a + t[..., None] * ab), axis=-1)
 
 
+def _plan_velocity(robot_pred: np.ndarray, tau: float) -> np.ndarray:
+    """Velocity of P along its prediction (N+1, 2) [m/s], the last one held."""
+    vel = np.diff(robot_pred, axis=0) / tau
+    return np.vstack([vel, vel[-1:]]) if len(vel) else np.zeros_like(robot_pred)
+
+
 def assemble(
     n_slots: int,
     horizon: int,
@@ -123,18 +131,22 @@ def assemble(
     robot_radius: float,
     epsilon: float,
     margin: float,
+    personal_space=None,
 ) -> HalfPlanes:
     """Fill ``n_slots`` slots with the constraints closest to the robot.
 
     robot_pred: predicted positions of P (N+1, 2), row 0 the current one;
     obstacles: seen obstacles (n, 5) [x, y, vx, vy, radius]; segments: walls (m, 2, 2).
     Obstacles are predicted at constant velocity (Eq. 4.3). Non-finite obstacle rows are
-    ignored.
+    ignored. With a ``personal_space`` (:class:`mpc_casadi.perception.social.PersonalSpace`)
+    obstacles get the socially-compliant half-planes (Eq. 3.89) and their margin is
+    Delta l_sl (Algorithm 1) instead of ``margin``.
     """
     robot_pred = np.asarray(robot_pred, dtype=float)
     obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 5)
     segments = np.asarray(segments, dtype=float).reshape(-1, 2, 2)
     steps = np.arange(horizon + 1)[:, None] * tau
+    robot_vel = None if personal_space is None else _plan_velocity(robot_pred, tau)
     pos = robot_pred[0]
     candidates = []  # (clearance, source, h, l, dl)
     for j, (x, y, vx, vy, r) in enumerate(obstacles):
@@ -142,7 +154,11 @@ def assemble(
             continue
         centres = np.array([x, y]) + steps * np.array([vx, vy])
         contact = robot_radius + r + epsilon
-        h, l, dl = obstacle_half_planes(centres, robot_pred, contact, margin)
+        if personal_space is None:
+            h, l, dl = obstacle_half_planes(centres, robot_pred, contact, margin)
+        else:
+            h, l, dl = social_half_planes(centres, (vx, vy), robot_pred, robot_vel, r, contact,
+                                          personal_space)
         clearance = np.min(np.linalg.norm(robot_pred - centres, axis=1)) - contact
         candidates.append((clearance, j, h, l, dl))
     for j, (a, b) in enumerate(segments):

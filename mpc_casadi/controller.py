@@ -72,7 +72,7 @@ class Controller:
 
     def __init__(self, structure: MpcStructure, settings: MpcSettings, robot_radius: float,
                  safety_distance: float, fallback_steps: int, use_position_constraints: bool,
-                 backend: OptiMpc | None = None):
+                 backend: OptiMpc | None = None, personal_space=None):
         self.structure = structure
         self.settings = settings
         self.robot_radius = robot_radius
@@ -80,6 +80,8 @@ class Controller:
         self.fallback_steps = fallback_steps
         self.use_position_constraints = use_position_constraints
         self.backend = backend if backend is not None else OptiMpc(structure)
+        #: Socially-compliant obstacle constraints (perception.social.PersonalSpace) or None.
+        self.personal_space = personal_space
 
     def initial_state(self) -> ControllerState:
         return ControllerState.initial(self.structure.horizon)
@@ -95,7 +97,7 @@ class Controller:
         if self.use_position_constraints:
             planes = constraints.assemble(
                 self.structure.n_slots, n, st.tau, predicted, obstacles, segments,
-                self.robot_radius, st.epsilon, self.safety_distance)
+                self.robot_radius, st.epsilon, self.safety_distance, self.personal_space)
         else:
             planes = constraints.assemble(self.structure.n_slots, n, st.tau, predicted,
                                           np.zeros((0, 5)), np.zeros((0, 2, 2)), 0.0, 0.0, 0.0)

@@ -24,6 +24,8 @@ from .config import Scenario
 from .controller import Controller, ControllerState, Outcome
 from .model import point_position, rk4_unicycle, wheels_to_unicycle
 from .mpc import MpcSettings, MpcStructure, OptiMpc
+from .perception import sensing
+from .perception.tracking import TrackerState
 from .reference import TimedPath
 from .terminal import terminal_scalar
 
@@ -35,7 +37,8 @@ def build_controller(scenario: Scenario, backend: OptiMpc | None = None) -> Cont
     settings = MpcSettings.from_config(robot, c, terminal_scalar(c.S, c.Q, c.R, c.tau))
     return Controller(
         structure, settings, robot.radius, scenario.avoidance.safety_distance,
-        c.fallback_steps, scenario.avoidance.position_constraints != "none", backend)
+        c.fallback_steps, scenario.avoidance.position_constraints != "none", backend,
+        personal_space=sensing.personal_space_from_scenario(scenario))
 
 
 def obstacle_states(scenario: Scenario, t: float) -> np.ndarray:
@@ -128,6 +131,8 @@ def run(scenario: Scenario, controller: Controller | None = None,
     pose = np.array(rob.start, dtype=float)
     goal_index, time_to_goal, error = 0, None, None
     w_max, w_min = rob.v_max / rob.wheel_radius, rob.v_min / rob.wheel_radius
+    perception = sensing.params_from_scenario(scenario)  # None: ground truth
+    tracker = TrackerState.empty()  # run state of the laser's tracker
 
     try:
         for k in range(steps):
@@ -136,7 +141,12 @@ def run(scenario: Scenario, controller: Controller | None = None,
             true_obs = obstacle_states(scenario, t)
             visible = np.linalg.norm(true_obs[:, :2] - pose[:2], axis=1) <= scenario.sensor.range
             seen = true_obs[visible].copy()
-            if scenario.sensor.noise_std > 0 and len(seen):
+            walls = segments
+            if perception is not None:  # laser: tracked objects and perceived lines
+                sensed, tracker = sensing.sense(perception, tracker, pose, p, tau, segments,
+                                                true_obs, rng)
+                seen, walls = sensed.obstacles, sensed.segments
+            elif scenario.sensor.noise_std > 0 and len(seen):
                 seen[:, :2] += rng.normal(0.0, scenario.sensor.noise_std, (len(seen), 2))
 
             if goal_mode:
@@ -153,7 +163,7 @@ def run(scenario: Scenario, controller: Controller | None = None,
                 break
 
             start = time.perf_counter()
-            out, state = ctrl.step(state, pose, p, window, seen, segments)
+            out, state = ctrl.step(state, pose, p, window, seen, walls)
             loop_time = time.perf_counter() - start
 
             # The plant: wheel speeds saturated at the motors, unicycle integrated finely.

@@ -1,0 +1,59 @@
+"""The simulator's side of perception: settings from a scenario, and one sensing step.
+
+With ``sensor.mode: laser`` the closed loop calls :func:`sense` each control step instead
+of reading ground truth: the laser scans the map and the pedestrians, the tracker's state
+(carried by the loop as run state) is updated, and the controller gets tracked objects and
+the chosen line segments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import Scenario
+from . import laser, pipeline, segmentation, social, tracking
+
+
+def params_from_scenario(scenario: Scenario) -> pipeline.PerceptionParams | None:
+    """Perception settings of a scenario; None unless ``sensor.mode: laser``."""
+    s = scenario.sensor
+    if s.mode != "laser":
+        return None
+    return pipeline.PerceptionParams(
+        laser=laser.LaserSpec(range_max=s.range, resolution_deg=s.resolution_deg,
+                              noise_std=s.noise_std, dropout=s.dropout),
+        segmentation=segmentation.SegmentationParams(noise_std=s.noise_std),
+        tracker=tracking.TrackerParams(max_age=s.track_max_age),
+        n_lines=scenario.controller.max_obstacle_constraints,
+    )
+
+
+def personal_space_from_scenario(scenario: Scenario) -> social.PersonalSpace | None:
+    """The personal space for ``avoidance.position_constraints: social``, else None."""
+    a = scenario.avoidance
+    if a.position_constraints != "social":
+        return None
+    return social.PersonalSpace(passing_side=a.passing_side)
+
+
+@dataclass(frozen=True)
+class Sensed:
+    """What the controller gets in one step, and the pass that produced it."""
+
+    obstacles: np.ndarray
+    """Tracked moving objects (n, 5) [x, y, vx, vy, r]."""
+    segments: np.ndarray
+    """Segments of the chosen line constraints (k, 2, 2)."""
+    perception: pipeline.Perception
+
+
+def sense(params: pipeline.PerceptionParams, state: tracking.TrackerState, pose, p, dt: float,
+          map_segments: np.ndarray, true_obstacles: np.ndarray,
+          rng: np.random.Generator) -> tuple[Sensed, tracking.TrackerState]:
+    """Scan the map and the pedestrians (true_obstacles (n, 5) [x, y, vx, vy, r]) from the
+    axle pose, place the lines for P = ``p``, and update the tracker."""
+    circles = np.asarray(true_obstacles, dtype=float).reshape(-1, 5)[:, [0, 1, 4]]
+    out, state = pipeline.perceive(params, state, pose, p, dt, map_segments, circles, rng)
+    return Sensed(out.obstacles, out.segments, out), state
