@@ -29,6 +29,10 @@ class SegmentationParams:
 
     min_gap: float = 0.15
     """Smallest breakpoint distance between consecutive returns [m]."""
+    max_gap: float = 0.6
+    """Largest breakpoint distance [m] (the adaptive one grows without bound near lambda)."""
+    max_skipped_beams: int = 3
+    """Beams without a return that may lie inside a cluster (dropouts) [-]."""
     incidence_deg: float = 10.0
     """Smallest incidence angle lambda of a surface still kept as one cluster [deg]."""
     noise_std: float = 0.0
@@ -80,8 +84,9 @@ def segment(scan: Scan, params: SegmentationParams, angle_step: float) -> Cluste
     lam = math.radians(params.incidence_deg)
     with np.errstate(divide="ignore", invalid="ignore"):
         adaptive = rng * np.sin(dphi) / np.sin(lam - dphi)
-    d_max = np.where(dphi < lam, np.maximum(adaptive, params.min_gap) + 3.0 * params.noise_std,
-                     -np.inf)
+    d_max = np.clip(adaptive, params.min_gap, params.max_gap) + 3.0 * params.noise_std
+    joinable = (dphi < lam) & (beams_between <= params.max_skipped_beams + 1)
+    d_max = np.where(joinable, d_max, -np.inf)
     gap = np.linalg.norm(pts[nxt] - pts, axis=1)
     breaks = np.flatnonzero(gap > d_max)  # a cluster ends after each of these
     if len(breaks) == 0:  # one closed cluster around the sensor: cut it at the widest gap

@@ -1,0 +1,132 @@
+"""Perception in the closed loop: sensor.mode laser, position_constraints social."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from conftest import thesis
+from mpc_casadi.config import ScenarioError, scenario_from_dict
+from mpc_casadi.constraints import assemble
+from mpc_casadi.perception import social
+from mpc_casadi.simulation import build_controller, obstacle_states, run
+from mpc_casadi.summary import summarize
+
+
+def _with(sc, **changes):
+    """The scenario with some sections' fields (dicts) or top-level values replaced."""
+    return dataclasses.replace(sc, **{
+        k: dataclasses.replace(getattr(sc, k), **v) if isinstance(v, dict) else v
+        for k, v in changes.items()})
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_wall_scenario_with_the_laser(seed):
+    """Thesis 5.3 with the wall seen only by a noisy laser: both goals, never closer to the
+    wall than the robot's radius."""
+    sc = _with(thesis("thesis_5_3_wall"),
+               sensor={"mode": "laser", "noise_std": 0.03, "dropout": 0.05},
+               simulation={"seed": seed})
+    result = run(sc)
+    s = summarize(result)
+    assert result.error is None
+    assert s["goal_reached"] and set(np.unique(result.log["goal_index"])) == {0, 1}
+    assert s["min_wall_clearance"] >= 0.0
+    assert s["solver_failures"] == 0
+    # The perceived wall line binds as the map's does (within the noise).
+    assert s["min_wall_clearance"] < sc.avoidance.safety_distance + sc.robot.radius
+
+
+class _Recorder:
+    """A controller that records what it is given."""
+
+    def __init__(self, inner):
+        self.inner, self.seen = inner, []
+
+    def initial_state(self):
+        return self.inner.initial_state()
+
+    def step(self, state, pose, xi0, ref, obstacles, segments):
+        self.seen.append((np.array(obstacles), np.array(segments)))
+        return self.inner.step(state, pose, xi0, ref, obstacles, segments)
+
+
+def test_controller_gets_tracked_objects_and_perceived_lines_not_ground_truth():
+    sc = _with(thesis("thesis_5_5_crossing"), sensor={"mode": "laser", "noise_std": 0.02},
+               map={"segments": [((-5.0, -3.0), (30.0, -3.0))]}, duration=20.0)
+    rec = _Recorder(build_controller(sc))
+    result = run(sc, controller=rec)
+    assert result.error is None
+    obs = [o for o, _ in rec.seen]
+    assert len(obs[0]) == 0 and len(obs[1]) == 0  # not confirmed before three scans
+    truth = [obstacle_states(sc, k * sc.controller.tau)[0] for k in range(len(obs))]
+    errors = [np.linalg.norm(o[0, :4] - t[:4]) for o, t in zip(obs, truth, strict=True)
+              if len(o)]
+    assert len(errors) > 0.9 * len(obs)
+    assert 0 < np.median(errors) < 0.15  # estimates: close to the truth, never equal to it
+    walls = [w for _, w in rec.seen]
+    assert all(len(w) <= sc.controller.max_obstacle_constraints for w in walls)
+    # Perceived segments join scan returns: on the wall, or on a pedestrian not yet tracked
+    # as moving (a cluster stays static structure until then).
+    for k, w in enumerate(walls):
+        ends = w.reshape(-1, 2)
+        on_wall = np.abs(ends[:, 1] + 3.0) < 0.1
+        on_ped = np.abs(np.linalg.norm(ends - truth[k][:2], axis=1) - 0.3) < 0.1
+        assert np.all(on_wall | on_ped)
+        assert on_wall.all() or k < 10  # pedestrians only at first sight (10 m away)
+    assert not any(np.array_equal(w, np.array(sc.map.segments)) for w in walls)
+
+
+def test_social_constraints_use_algorithm_1_margins():
+    ps = social.PersonalSpace()
+    pred = np.array([[0.0, 0.0]]) + np.arange(6)[:, None] * np.array([[0.1, 0.0]])
+    obstacles = np.array([[4.0, 0.0, -1.0, 0.0, 0.3]])
+    planes = assemble(2, 5, 0.2, pred, obstacles, np.zeros((0, 2, 2)), 0.4, 0.2, 0.3, ps)
+    # Head-on: Delta l_sl = frontal limit (1.2 + v + l_r / 2) - pedestrian radius.
+    np.testing.assert_allclose(planes.dl[0], 1.2 + 1.0 + 0.25 - 0.3)
+    assert planes.h[0, 0] @ pred[0] <= planes.l[0, 0]
+    plain = assemble(2, 5, 0.2, pred, obstacles, np.zeros((0, 2, 2)), 0.4, 0.2, 0.3)
+    np.testing.assert_allclose(plain.dl[0], 0.3)
+    np.testing.assert_allclose(planes.l[0], plain.l[0], atol=1e-12)  # same tangent head-on
+
+
+def test_social_laser_run_keeps_out_of_personal_space_better_than_plain():
+    base = _with(thesis("thesis_5_5_crossing"), sensor={"mode": "laser"})
+    plain = summarize(run(base))
+    soc = summarize(run(_with(base, avoidance={"position_constraints": "social"})))
+    assert plain["collisions"] == 0 and soc["collisions"] == 0
+    assert soc["min_clearance"] > plain["min_clearance"] + 0.2
+
+
+def test_laser_settings_are_validated():
+    good = {"name": "x", "reference": {"waypoints": [[0, 0], [1, 0]]},
+            "sensor": {"mode": "laser", "resolution_deg": 0.5, "dropout": 0.1},
+            "avoidance": {"position_constraints": "social", "passing_side": "right"}}
+    sc = scenario_from_dict(good)
+    assert sc.sensor.mode == "laser" and sc.avoidance.passing_side == "right"
+    for section, key, value, message in [
+        ("sensor", "resolution_deg", 0.0, "sensor.resolution_deg: Input should be greater than 0"),
+        ("sensor", "dropout", 1.0, "sensor.dropout: Input should be less than 1"),
+        ("sensor", "mode", "sonar", "sensor.mode: Input should be 'ground_truth' or 'laser'"),
+        ("avoidance", "passing_side", "middle", "avoidance.passing_side: Input should be"),
+    ]:
+        bad = {**good, section: {**good[section], key: value}}
+        with pytest.raises(ScenarioError, match="^s.yaml: " + message.replace("(", r"\(")):
+            scenario_from_dict(bad, "s.yaml")
+
+
+def test_commands_stay_finite_and_limited_with_a_pedestrian_on_the_robot():
+    sc = scenario_from_dict({
+        "name": "on_top", "duration": 6.0, "reference": {"waypoints": [[0, 0], [5, 0]]},
+        "obstacles": [{"position": [0.1, 0.0], "velocity": [0.5, 0.0]}],
+        "sensor": {"mode": "laser", "noise_std": 0.05, "dropout": 0.3},
+        "avoidance": {"position_constraints": "social"}})
+    result = run(sc)
+    assert result.error is None
+    s = summarize(result)
+    assert np.all(np.isfinite(result.log["u"]))
+    assert s["max_wheel_speed_ratio"] <= 1 + 1e-6
+    assert s["max_acceleration"] <= sc.robot.a_max + 1e-6
