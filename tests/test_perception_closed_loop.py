@@ -7,7 +7,6 @@ import dataclasses
 import numpy as np
 import pytest
 
-from conftest import thesis
 from mpc_casadi.config import ScenarioError, scenario_from_dict
 from mpc_casadi.constraints import assemble
 from mpc_casadi.perception import social
@@ -24,7 +23,7 @@ def _with(sc, **changes):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_wall_scenario_with_the_laser(seed):
+def test_wall_scenario_with_the_laser(seed, thesis):
     """Thesis 5.3 with the wall seen only by a noisy laser: both goals, never closer to the
     wall than the robot's radius."""
     sc = _with(thesis("thesis_5_3_wall"),
@@ -54,7 +53,7 @@ class _Recorder:
         return self.inner.step(state, pose, xi0, ref, obstacles, segments)
 
 
-def test_controller_gets_tracked_objects_and_perceived_lines_not_ground_truth():
+def test_controller_gets_tracked_objects_and_perceived_lines_not_ground_truth(thesis):
     sc = _with(thesis("thesis_5_5_crossing"), sensor={"mode": "laser", "noise_std": 0.02},
                map={"segments": [((-5.0, -3.0), (30.0, -3.0))]}, duration=20.0)
     rec = _Recorder(build_controller(sc))
@@ -93,7 +92,7 @@ def test_social_constraints_use_algorithm_1_margins():
     np.testing.assert_allclose(planes.l[0], plain.l[0], atol=1e-12)  # same tangent head-on
 
 
-def test_social_laser_run_keeps_out_of_personal_space_better_than_plain():
+def test_social_laser_run_keeps_out_of_personal_space_better_than_plain(thesis):
     base = _with(thesis("thesis_5_5_crossing"), sensor={"mode": "laser"})
     plain = summarize(run(base))
     soc = summarize(run(_with(base, avoidance={"position_constraints": "social"})))
