@@ -150,4 +150,8 @@ def save_plots(result: RunResult, out_dir: Path) -> list[Path]:
         ax.figure.savefig(path, dpi=110)
         plt.close(ax.figure)
         paths.append(path)
+    if result.perception:  # sensor.mode: laser
+        from .perception.plots import save_scan_plots
+
+        paths += save_scan_plots(result, out_dir)
     return paths

@@ -91,6 +91,8 @@ class RunResult:
     time_to_goal: float | None
     error: str | None = None
     notes: list[str] = field(default_factory=list)
+    perception: dict = field(default_factory=dict)
+    """``sensor.mode: laser``: perception passes kept for plots (perception.sensing)."""
 
     @property
     def steps(self) -> int:
@@ -133,6 +135,7 @@ def run(scenario: Scenario, controller: Controller | None = None,
     w_max, w_min = rob.v_max / rob.wheel_radius, rob.v_min / rob.wheel_radius
     perception = sensing.params_from_scenario(scenario)  # None: ground truth
     tracker = TrackerState.empty()  # run state of the laser's tracker
+    snapshots: dict = {}
 
     try:
         for k in range(steps):
@@ -146,6 +149,8 @@ def run(scenario: Scenario, controller: Controller | None = None,
                 sensed, tracker = sensing.sense(perception, tracker, pose, p, tau, segments,
                                                 true_obs, rng)
                 seen, walls = sensed.obstacles, sensed.segments
+                snapshots = sensing.keep_snapshots(snapshots, t, sensed, pose, true_obs,
+                                                   segments, rob.radius)
             elif scenario.sensor.noise_std > 0 and len(seen):
                 seen[:, :2] += rng.normal(0.0, scenario.sensor.noise_std, (len(seen), 2))
 
@@ -177,7 +182,8 @@ def run(scenario: Scenario, controller: Controller | None = None,
                 progress(k + 1, steps)
     except Exception as err:  # keep the log: the caller writes it with the error
         error = f"{type(err).__name__}: {err}"
-    return RunResult(scenario, log.arrays(), time_to_goal is not None, time_to_goal, error)
+    return RunResult(scenario, log.arrays(), time_to_goal is not None, time_to_goal, error,
+                     perception=snapshots)
 
 
 def log_step(log: RunLog, t, pose, p, ref, window, out, wheels, true_obs, visible,

@@ -129,3 +129,17 @@ def test_commands_stay_finite_and_limited_with_a_pedestrian_on_the_robot():
     assert np.all(np.isfinite(result.log["u"]))
     assert s["max_wheel_speed_ratio"] <= 1 + 1e-6
     assert s["max_acceleration"] <= sc.robot.a_max + 1e-6
+
+
+def test_laser_run_keeps_the_closest_pass_and_plots_it(thesis, tmp_path):
+    from mpc_casadi.plots import save_plots
+
+    sc = _with(thesis("thesis_5_3_wall"), sensor={"mode": "laser"}, duration=12.0)
+    result = run(sc)
+    closest = result.perception["closest"]
+    s = summarize(result)
+    assert closest.clearance == pytest.approx(s["min_wall_clearance"], abs=1e-9)
+    assert result.perception["last"].t == pytest.approx(result.log["t"][-1])
+    names = {p.name for p in save_plots(result, tmp_path)}
+    assert {"scan_closest.png", "scan_last.png"} <= names
+    assert run(thesis("thesis_5_3_wall")).perception == {}  # ground truth keeps none

@@ -7,4 +7,5 @@ Each kind is a module with ``main(out_dir: Path, quick: bool = False) -> None`` 
 #: Benchmark kind -> module implementing it.
 BENCHMARKS: dict[str, str] = {
     "perception": "mpc_casadi.bench.perception",
+    "sensing": "mpc_casadi.bench.sensing",
 }

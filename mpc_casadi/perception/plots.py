@@ -5,6 +5,8 @@ Each function takes an optional Axes and returns it; none calls ``plt.show()``.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import matplotlib
 
 matplotlib.use("Agg")  # files only: no display is assumed anywhere this runs
@@ -56,6 +58,12 @@ def plot_scan(perception: Perception, map_segments=None, ax: Axes | None = None,
         ax.add_patch(Circle((x, y), r, fill=False, ls=":", color="k",
                             label="pedestrians (truth)" if k == 0 else None, zorder=5))
     ax.plot(*sc.origin, "^", color="tab:orange", ms=10, label="robot", zorder=6)
+    # Frame the returns, the tracks and at least 3 m around the robot.
+    seen = np.vstack([pts[np.isfinite(pts[:, 0])], perception.obstacles[:, :2],
+                      sc.origin - 3.0, sc.origin + 3.0])
+    lo, hi = seen.min(axis=0) - 0.5, seen.max(axis=0) + 0.5
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -86,3 +94,19 @@ def plot_personal_space(ps: social.PersonalSpace | None = None, speed: float = 1
     ax.set_title(f"Personal space, v = {speed:.2f} m/s, passing side: {ps.passing_side}")
     ax.legend(loc="lower right", fontsize=8)
     return ax
+
+
+def save_scan_plots(result, out_dir) -> list[Path]:
+    """``scan_closest.png`` and ``scan_last.png`` of a laser run (a
+    :class:`mpc_casadi.simulation.RunResult` with perception snapshots)."""
+    segs = np.asarray(result.scenario.map.segments, dtype=float).reshape(-1, 2, 2)
+    paths = []
+    for name, snap in result.perception.items():
+        ax = plot_scan(snap.perception, segs, truth=snap.truth)
+        ax.set_title(f"{result.scenario.name}: laser pass at t = {snap.t:.1f} s ({name})")
+        path = Path(out_dir) / f"scan_{name}.png"
+        ax.figure.tight_layout()
+        ax.figure.savefig(path, dpi=110)
+        plt.close(ax.figure)
+        paths.append(path)
+    return paths

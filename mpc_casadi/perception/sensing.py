@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import Scenario
+from ..constraints import segment_distance
 from . import laser, pipeline, segmentation, social, tracking
 
 
@@ -57,3 +58,31 @@ def sense(params: pipeline.PerceptionParams, state: tracking.TrackerState, pose,
     circles = np.asarray(true_obstacles, dtype=float).reshape(-1, 5)[:, [0, 1, 4]]
     out, state = pipeline.perceive(params, state, pose, p, dt, map_segments, circles, rng)
     return Sensed(out.obstacles, out.segments, out), state
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A perception pass kept for plots: at step time ``t``, with the truth it saw."""
+
+    t: float
+    clearance: float
+    """Robot centre's distance to the nearest true obstacle or wall, minus radii [m]."""
+    perception: pipeline.Perception
+    truth: np.ndarray
+    """True pedestrians (k, 3) [x, y, r]."""
+
+
+def keep_snapshots(kept: dict, t: float, sensed: Sensed, pose, true_obstacles,
+                   map_segments, robot_radius: float) -> dict:
+    """Keep the pass of closest approach (``closest``) and the latest (``last``); returns
+    the new dict (the old one is not changed)."""
+    obs = np.asarray(true_obstacles, dtype=float).reshape(-1, 5)
+    d = np.linalg.norm(obs[:, :2] - pose[:2], axis=1) - obs[:, 4]
+    walls = [float(segment_distance(np.asarray(pose[:2])[None], a, b)[0])
+             for a, b in np.asarray(map_segments, dtype=float).reshape(-1, 2, 2)]
+    clearance = float(min([*d, *walls], default=np.inf)) - robot_radius
+    snap = Snapshot(t, clearance, sensed.perception, obs[:, [0, 1, 4]])
+    closest = kept.get("closest")
+    if closest is None or clearance < closest.clearance:
+        closest = snap
+    return {"closest": closest, "last": snap}
