@@ -143,3 +143,20 @@ def test_laser_run_keeps_the_closest_pass_and_plots_it(thesis, tmp_path):
     names = {p.name for p in save_plots(result, tmp_path)}
     assert {"scan_closest.png", "scan_last.png"} <= names
     assert run(thesis("thesis_5_3_wall")).perception == {}  # ground truth keeps none
+
+
+def test_perception_benchmark_writes_its_table(tmp_path):
+    import csv
+
+    from mpc_casadi.cli import main
+
+    assert main(["bench", "perception", "--quick", "--out", str(tmp_path)]) == 0
+    with open(tmp_path / "perception.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == ["beams", "pedestrians", "stage", "median_us", "p99_us", "runs",
+                             "tracked_fraction"]
+    assert {(r["beams"], r["pedestrians"], r["stage"]) for r in rows} == {
+        ("1000", "10", "total"), ("1000", "10", "scan")}
+    assert all(float(r["median_us"]) > 0 for r in rows)
+    assert all(float(r["tracked_fraction"]) >= 0.7 for r in rows)
+    assert (tmp_path / "perception.md").exists() and (tmp_path / "perception.png").exists()

@@ -112,3 +112,21 @@ def test_polyline_keeps_points_within_tolerance():
     assert idx[0] == 0 and idx[-1] == len(pts) - 1
     for a, b in zip(idx[:-1], idx[1:], strict=True):
         assert np.all(segment_distance(pts[a:b + 1], pts[a], pts[b]) <= 0.02 + 1e-12)
+
+
+def test_a_cluster_across_the_scan_seam_is_one_cluster():
+    """Beams start at -pi: a wall straight behind the robot is cut by the seam of the scan
+    and must still come out as one cluster (and one straight chain)."""
+    cl, _ = _clusters([[[-3.0, -2.0], [-3.0, 2.0]]], [])
+    assert len(cl) == 1
+    pts = cl.cluster(0)
+    assert pts[:, 1].min() < -1.9 and pts[:, 1].max() > 1.9
+    assert np.all(np.diff(np.arctan2(pts[:, 1], pts[:, 0]) % (2 * np.pi)) > 0)  # in order
+    chains, _ = segmentation.cluster_chains(cl, segmentation.SegmentationParams())
+    assert len(chains) == 1 and len(chains[0]) == 2
+
+
+def test_sensor_inside_a_circle_sees_its_boundary():
+    d = laser.ray_circle_distances(np.zeros(2), np.array([[1.0, 0.0], [0.0, 1.0]]),
+                                   np.array([[0.1, 0.0, 0.5]]))
+    np.testing.assert_allclose(d[:, 0], [0.6, np.sqrt(0.25 - 0.01)])

@@ -7,9 +7,12 @@ horizon (N = 20). The world: a 16 m x 16 m room with a pillar, 10 pedestrians wa
 0.5-1.3 m/s and bouncing off the walls, the robot driving slowly through the middle; the
 laser has 2 cm range noise and 2 % dropouts.
 
-Writes ``perception.csv`` (``beams, pedestrians, stage, median_us, p99_us, runs``),
+Writes ``perception.csv`` (``beams, pedestrians, stage, median_us, p99_us, runs,
+tracked_fraction``: median fraction of the pedestrians within range - 1 m with a track
+within 0.4 m),
 ``perception.md`` and ``perception.png`` (a scan of the last pass, and the time histogram).
-A pass counts only if the tracker reports most pedestrians and lines were found.
+The run counts only if the tracker follows most pedestrians in range (median fraction
+>= 0.7 after the first 10 passes) and lines were found.
 """
 
 from __future__ import annotations
@@ -43,6 +46,17 @@ def _move(pos, vel, dt):
     return np.clip(pos, -HALF + 0.5, HALF - 0.5), vel
 
 
+def _tracked_fraction(tracks, pos, pose, range_max) -> float:
+    """Fraction of the pedestrians well within range that have a track within 0.4 m."""
+    near = np.linalg.norm(pos - pose[:2], axis=1) < range_max - 1.0
+    if not near.any():
+        return np.nan
+    if len(tracks) == 0:
+        return 0.0
+    d = np.linalg.norm(tracks[:, None, :2] - pos[None, near], axis=2)
+    return float(np.mean(d.min(axis=0) < 0.4))
+
+
 def time_passes(beams: int, pedestrians: int, steps: int, seed: int = 0, horizon: int = 20,
                 tau: float = 0.2):
     """Per-pass times [s] (total, and the scan alone) and the last pass."""
@@ -72,15 +86,16 @@ def time_passes(beams: int, pedestrians: int, steps: int, seed: int = 0, horizon
         t2 = time.perf_counter()
         totals.append(t1 - t0)
         scans.append(t2 - t1)
-        tracked.append(len(out.obstacles))
+        tracked.append(_tracked_fraction(out.obstacles, pos, pose, spec.range_max))
         pos, vel = _move(pos, vel, tau)
     warm = min(10, steps // 2)
     tracked = np.array(tracked[warm:])
-    # Count only passes that did their job: most pedestrians tracked, lines found.
-    if np.median(tracked) < 0.7 * pedestrians or len(out.lines.l) == 0:
-        raise RuntimeError(f"perception failed: median {np.median(tracked)} of {pedestrians} "
-                           "pedestrians tracked")
-    return np.array(totals[warm:]), np.array(scans[warm:]), out, circles
+    # Count only passes that did their job: most pedestrians in range tracked, lines found.
+    if np.nanmedian(tracked) < 0.7 or len(out.lines.l) == 0:
+        raise RuntimeError(f"perception failed: median {np.nanmedian(tracked):.2f} of the "
+                           "pedestrians in range tracked")
+    return np.array(totals[warm:]), np.array(scans[warm:]), out, circles, float(
+        np.nanmedian(tracked))
 
 
 def main(out_dir: Path, quick: bool = False) -> None:
@@ -89,25 +104,26 @@ def main(out_dir: Path, quick: bool = False) -> None:
     steps = 40 if quick else 600
     rows, last = [], None
     for beams, peds in cases:
-        totals, scans, out, circles = time_passes(beams, peds, steps)
+        totals, scans, out, circles, fraction = time_passes(beams, peds, steps)
         if (beams, peds) == (1000, 10):
             last = (out, circles)
         for stage, t in (("total", totals), ("scan", scans)):
             rows.append({"beams": beams, "pedestrians": peds, "stage": stage,
                          "median_us": round(float(np.median(t)) * 1e6, 1),
                          "p99_us": round(float(np.percentile(t, 99)) * 1e6, 1),
-                         "runs": len(t)})
+                         "runs": len(t), "tracked_fraction": round(fraction, 3)})
     with open(out_dir / "perception.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    lines = ["| beams | pedestrians | stage | median [us] | p99 [us] | runs |",
-             "|---:|---:|---|---:|---:|---:|"]
+    lines = ["| beams | pedestrians | stage | median [us] | p99 [us] | runs | tracked |",
+             "|---:|---:|---|---:|---:|---:|---:|"]
     lines += [f"| {r['beams']} | {r['pedestrians']} | {r['stage']} | {r['median_us']} | "
-              f"{r['p99_us']} | {r['runs']} |" for r in rows]
+              f"{r['p99_us']} | {r['runs']} | {r['tracked_fraction']} |" for r in rows]
     (out_dir / "perception.md").write_text(
         "One perception pass (scan, segmentation, tracking, lines, social half-planes for "
-        "N = 20); target: median < 2000 us for 1000 beams and 10 pedestrians.\n\n"
+        "N = 20); target: median < 2000 us for 1000 beams and 10 pedestrians. 'tracked': median "
+        "fraction of the pedestrians in range with a track within 0.4 m.\n\n"
         + "\n".join(lines) + "\n")
     if last is not None:
         from ..perception.plots import plot_scan
