@@ -160,3 +160,19 @@ def test_perception_benchmark_writes_its_table(tmp_path):
     assert all(float(r["median_us"]) > 0 for r in rows)
     assert all(float(r["tracked_fraction"]) >= 0.7 for r in rows)
     assert (tmp_path / "perception.md").exists() and (tmp_path / "perception.png").exists()
+
+
+@pytest.mark.slow
+def test_corridor_with_pedestrians_seen_by_the_laser():
+    """scenarios/laser_corridor.yaml: walls and pedestrians together, both perceived; no
+    collision, never closer to a wall than the radius, the goal reached."""
+    from conftest import SCENARIOS
+
+    from mpc_casadi.config import load_scenario
+
+    result = run(load_scenario(SCENARIOS / "laser_corridor.yaml"))
+    s = summarize(result)
+    assert result.error is None and s["goal_reached"]
+    assert s["collisions"] == 0 and s["min_clearance"] > 0
+    assert s["min_wall_clearance"] >= 0.0
+    assert s["max_wheel_speed_ratio"] <= 1 + 1e-6

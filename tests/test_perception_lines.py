@@ -34,13 +34,10 @@ def test_every_line_from_a_chain_keeps_the_robot_feasible_and_the_chain_infeasib
     segs, chain_of = segs[keep], chain_of[keep]
     chosen = lines.chain_lines(segs, chain_of, position)
     _check(chosen, chains, chain_of, position)
-    # One line per chain it covers, and every chain is covered by its lines.
-    for c in np.unique(chain_of):
-        members = segs[chain_of == c]
-        ok = [np.all(members.reshape(-1, 2) @ h >= l - TOL)
-              for h, l in zip(chosen.h, chosen.l, strict=True)]
-        mine = [any((s == m).all() for m in members) for s in chosen.segments]
-        assert any(np.array(ok) & np.array(mine)) or sum(mine) == len(members)
+    # Every segment lies beyond one of the lines (to the redundancy tolerance, 5 cm).
+    for seg in segs:
+        assert any(np.all(seg @ h >= l - 0.05 - TOL)
+                   for h, l in zip(chosen.h, chosen.l, strict=True))
 
 
 @given(st.lists(st.tuples(coord, coord, st.floats(0.2, 1.5)), min_size=1, max_size=6),
@@ -63,6 +60,20 @@ def test_perceived_lines_from_a_scanned_world(boxes, x, y, n_max):
     assert np.all(np.diff(out.lines.distance) >= 0)
     if not any(inside):
         _check(out.lines, out.chains, None, position)
+
+
+def test_a_wall_cut_by_shadows_is_one_line():
+    """Three collinear pieces of one wall (gaps behind pedestrians) and the robot above the
+    middle one: the wall's own line stands for all three."""
+    segs = np.array([[[-6.0, 1.5], [-1.0, 1.5]], [[-0.5, 1.5], [0.5, 1.5]],
+                     [[1.0, 1.5], [6.0, 1.5]]])
+    chosen = lines.chain_lines(segs, np.arange(3), [0.0, 0.0])
+    assert len(chosen.l) == 1
+    np.testing.assert_allclose(chosen.h[0], [0, 1], atol=1e-12)
+    assert chosen.l[0] == 1.5
+    # Without the middle piece no single line covers both: each keeps its endpoint line.
+    two = lines.chain_lines(segs[[0, 2]], np.arange(2), [0.0, 0.0])
+    assert len(two.l) == 2
 
 
 def test_nearest_lines_are_kept():

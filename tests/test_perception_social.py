@@ -46,7 +46,7 @@ def test_delta_l_sl_is_nonnegative_and_grows_with_speed(rx, ry, px, py, heading,
     robot, centre = np.array([rx, ry]), np.array([px, py])
     assume(np.linalg.norm(robot - centre) > 1.0)
     v1, v2 = sorted((v1, v2))
-    assume(v1 >= social.STILL_SPEED)
+    assume(v1 >= 1.01 * social.STILL_SPEED)  # slower: no heading, taken as facing the robot
     d = np.array([math.cos(heading), math.sin(heading)])
     dl1, _ = social.delta_l_sl(PS, robot, [0, 0], centre, v1 * d, 0.3, 0.7)
     dl2, _ = social.delta_l_sl(PS, robot, [0, 0], centre, v2 * d, 0.3, 0.7)

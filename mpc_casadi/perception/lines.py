@@ -7,8 +7,9 @@ one line only: among its segments' lines, those that leave the whole chain on th
 the one farthest from the robot ("maximally violated", it frees the most space). When no
 line of a chain covers all of it (the robot inside its hull), every segment keeps its own.
 
-The constraints that bind are the closest ones: :func:`select_lines` keeps at most
-``n_max`` of them, nearest first.
+Lines that add nothing (their chain lies beyond a nearer chain's line, as the pieces of a
+wall cut by shadows do) are dropped. The constraints that bind are the closest ones:
+:func:`select_lines` keeps at most ``n_max`` of them, nearest first.
 """
 
 from __future__ import annotations
@@ -38,33 +39,43 @@ class LineConstraints:
     """Distance of the robot from each line (k,) [m]."""
 
 
-def chain_lines(segments: np.ndarray, chain_of: np.ndarray, position) -> LineConstraints:
-    """One line per convex chain (or per segment where a chain cannot be covered by one).
+def chain_lines(segments: np.ndarray, chain_of: np.ndarray, position,
+                redundancy: float = 0.05) -> LineConstraints:
+    """One line per convex chain (or per segment where a chain cannot be covered by one),
+    nearest first, without the redundant ones.
 
     segments (s, 2, 2), chain_of (s,) the chain index of each segment, position (2,).
+    A chain whose segments all lie beyond (within ``redundancy`` [m]) the line of a nearer
+    chain needs no line of its own: a wall cut into pieces by the shadows of pedestrians is
+    one constraint, not one per piece.
     """
     segments = np.asarray(segments, dtype=float).reshape(-1, 2, 2)
+    chain_of = np.asarray(chain_of, dtype=int).reshape(-1)
     pos = np.asarray(position, dtype=float)
     if len(segments) == 0:
         return LineConstraints(np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2, 2)), np.zeros(0))
     h, l = wall_lines(segments[:, 0], segments[:, 1], pos)
     dist = l - h @ pos
-    # covers[i, j]: line i leaves both endpoints of segment j on its far side.
-    ends = h @ segments.reshape(-1, 2).T  # (s, 2s)
-    far = (ends >= l[:, None] - COVER_TOL).reshape(len(h), -1, 2).all(axis=2)
+    # side[i, j]: how far segment j's nearer endpoint lies beyond line i.
+    side = (h @ segments.reshape(-1, 2).T - l[:, None]).reshape(len(h), -1, 2).min(axis=2)
     same = chain_of[:, None] == chain_of[None, :]
-    covers_chain = np.all(far | ~same, axis=1)  # (s,)
-    chains = np.unique(chain_of)
-    keep = []
-    for c in chains:
+    covers_chain = np.all((side >= -COVER_TOL) | ~same, axis=1)  # (s,)
+    candidates = []  # (segment index of the line, segments it stands for)
+    for c in np.unique(chain_of):
         members = np.flatnonzero(chain_of == c)
         ok = members[covers_chain[members]]
         if len(ok):
-            keep.append(int(ok[np.argmax(dist[ok])]))
+            candidates.append((int(ok[np.argmax(dist[ok])]), members))
         else:
-            keep.extend(int(m) for m in members)
-    keep = np.asarray(keep, dtype=int)
-    return LineConstraints(h[keep], l[keep], segments[keep], dist[keep])
+            candidates.extend((int(m), np.array([m])) for m in members)
+    candidates.sort(key=lambda cand: dist[cand[0]])
+    keep: list[int] = []
+    for i, members in candidates:
+        if keep and np.any(np.all(side[np.ix_(keep, members)] >= -redundancy, axis=1)):
+            continue
+        keep.append(i)
+    k = np.asarray(keep, dtype=int)
+    return LineConstraints(h[k], l[k], segments[k], dist[k])
 
 
 def select_lines(lines: LineConstraints, n_max: int) -> LineConstraints:

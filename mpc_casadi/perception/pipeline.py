@@ -14,7 +14,7 @@ The tracker's state goes in and comes out; nothing else is kept.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -64,8 +64,7 @@ def perceive(params: PerceptionParams, state: tracking.TrackerState, pose, posit
     sc = laser.scan(params.laser, pose, world_segments, world_circles, rng)
     seg_params = params.segmentation
     if params.laser.noise_std > seg_params.noise_std:
-        seg_params = segmentation.SegmentationParams(
-            **{**seg_params.__dict__, "noise_std": params.laser.noise_std})
+        seg_params = replace(seg_params, noise_std=params.laser.noise_std)
     clusters = segmentation.segment(sc, seg_params, params.laser.angle_step)
     free = segmentation.free_edges(clusters, params.laser.n_beams)
     det, det_cluster = tracking.detect_objects(clusters, sc.origin, params.laser.angle_step,

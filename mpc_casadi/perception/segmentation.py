@@ -147,6 +147,46 @@ def polyline(points: np.ndarray, tolerance: float) -> np.ndarray:
     return np.flatnonzero(keep)
 
 
+def fit_vertices(points: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """Vertices (len(idx), 2) of the polyline whose pieces are the total-least-squares lines
+    of ``points[idx[k]:idx[k+1]+1]``: interior vertices where consecutive lines meet, the
+    ends projected on their lines. Using every return, not just the two at the ends, keeps
+    noise out of a line's direction."""
+    if len(idx) < 2:
+        return points[idx]
+    a, b = idx[:-1], idx[1:] + 1
+    zero = np.zeros((1, 2))
+    c1 = np.concatenate([zero, np.cumsum(points, axis=0)])
+    c2 = np.concatenate([np.zeros((1, 3)), np.cumsum(np.stack(
+        [points[:, 0] ** 2, points[:, 1] ** 2, points[:, 0] * points[:, 1]], axis=1), axis=0)])
+    n = (b - a)[:, None]
+    mean = (c1[b] - c1[a]) / n
+    sq = (c2[b] - c2[a]) / n
+    sxx = sq[:, 0] - mean[:, 0] ** 2
+    syy = sq[:, 1] - mean[:, 1] ** 2
+    sxy = sq[:, 2] - mean[:, 0] * mean[:, 1]
+    phi = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)  # direction of largest spread
+    d = np.stack([np.cos(phi), np.sin(phi)], axis=1)
+
+    def project(p, k):
+        return mean[k] + ((p - mean[k]) @ d[k]) * d[k]
+
+    verts = np.empty((len(idx), 2))
+    verts[0] = project(points[idx[0]], 0)
+    verts[-1] = project(points[idx[-1]], len(a) - 1)
+    for k in range(1, len(idx) - 1):
+        d1, d2 = d[k - 1], d[k]
+        cross = d1[0] * d2[1] - d1[1] * d2[0]
+        corner = points[idx[k]]
+        verts[k] = 0.5 * (project(corner, k - 1) + project(corner, k))
+        if abs(cross) > 0.035:  # beyond 2 deg the lines meet at a stable point
+            w = mean[k] - mean[k - 1]
+            meet = mean[k - 1] + (w[0] * d2[1] - w[1] * d2[0]) / cross * d1
+            if np.hypot(*(meet - corner)) < 0.3:  # else a short, noisy piece: keep the return
+                verts[k] = meet
+    return verts
+
+
 def convex_chains(vertices: np.ndarray, concave_tolerance_deg: float = 5.0) -> list[np.ndarray]:
     """Split a polyline (v, 2), ordered counter-clockwise around the sensor, at its concave
     vertices (left turns); returns the vertex arrays of the convex chains, sharing the
@@ -175,7 +215,7 @@ def cluster_chains(clusters: Clusters, params: SegmentationParams,
     indices = range(len(clusters)) if which is None else which
     for i in indices:
         pts = clusters.cluster(int(i))
-        verts = pts[polyline(pts, tolerance)]
+        verts = fit_vertices(pts, polyline(pts, tolerance))
         for chain in convex_chains(verts, params.concave_tolerance_deg):
             if len(chain) >= 2:
                 chains.append(chain)
