@@ -130,3 +130,21 @@ def test_sensor_inside_a_circle_sees_its_boundary():
     d = laser.ray_circle_distances(np.zeros(2), np.array([[1.0, 0.0], [0.0, 1.0]]),
                                    np.array([[0.1, 0.0, 0.5]]))
     np.testing.assert_allclose(d[:, 0], [0.6, np.sqrt(0.25 - 0.01)])
+
+
+def test_refit_recovers_corners_and_directions_from_noisy_returns():
+    """Two noisy walls meeting at (4, 4), and a lone noisy wall: the refit vertices are the
+    corner within 2 cm, and the lone wall's direction is within 0.3 deg although its end
+    returns are noisy."""
+    rng = np.random.default_rng(5)
+    t = np.linspace(0, 1, 200)[:, None]
+    corner = np.vstack([[4.0, -3.0] + t * [0.0, 7.0], [4.0, 4.0] + t[1:] * [-7.0, 0.0]])
+    corner += rng.normal(0, 0.02, corner.shape)
+    lone = np.array([-2.0, -3.0]) + t * [4.0, 0.0] + rng.normal(0, 0.02, (200, 2))
+    pts = np.vstack([corner, lone])
+    lines = [np.array([0, 199, 398]), np.array([399, 598])]
+    v_corner, v_lone = segmentation.fit_vertices(pts, lines)
+    assert np.linalg.norm(v_corner[1] - [4.0, 4.0]) < 0.02
+    direction = np.diff(v_lone, axis=0)[0]
+    assert abs(math.degrees(math.atan2(direction[1], direction[0]))) < 0.3
+    assert np.all(np.abs(v_lone[:, 1] + 3.0) < 0.01)

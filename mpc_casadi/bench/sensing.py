@@ -1,6 +1,7 @@
 """Ground truth against the simulated laser in the thesis scenarios (``bench sensing``).
 
-Every shipped thesis scenario runs with ``sensor.mode: ground_truth`` and with
+Every shipped thesis scenario (and ``laser_corridor``: walls and pedestrians together) runs
+with ``sensor.mode: ground_truth`` and with
 ``sensor.mode: laser`` (2 cm range noise, 2 % dropouts, seeds 0..2 for the laser), with
 ``position_constraints: plain`` and ``social`` (and with anchor points where the scenario
 config has them). Writes ``sensing.csv`` (``scenario, sensor, method, seed, collisions,
@@ -22,7 +23,7 @@ from ..summary import summarize
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent.parent / "scenarios"
 SCENARIOS = ("thesis_5_3_wall", "thesis_5_5_crossing", "thesis_5_6_fast_crossing",
-             "thesis_5_7_three", "thesis_5_7_opposite")
+             "thesis_5_7_three", "thesis_5_7_opposite", "laser_corridor")
 LASER = {"mode": "laser", "noise_std": 0.02, "dropout": 0.02}
 COLUMNS = ("scenario", "sensor", "method", "seed", "collisions", "min_clearance",
            "min_wall_clearance", "time_to_goal", "path_length", "tracking_rmse",

@@ -54,27 +54,46 @@ def chain_lines(segments: np.ndarray, chain_of: np.ndarray, position,
     pos = np.asarray(position, dtype=float)
     if len(segments) == 0:
         return LineConstraints(np.zeros((0, 2)), np.zeros(0), np.zeros((0, 2, 2)), np.zeros(0))
+    order = np.argsort(chain_of, kind="stable")  # chains contiguous
+    segments, chain_of = segments[order], chain_of[order]
     h, l = wall_lines(segments[:, 0], segments[:, 1], pos)
     dist = l - h @ pos
     # side[i, j]: how far segment j's nearer endpoint lies beyond line i.
     side = (h @ segments.reshape(-1, 2).T - l[:, None]).reshape(len(h), -1, 2).min(axis=2)
-    same = chain_of[:, None] == chain_of[None, :]
-    covers_chain = np.all((side >= -COVER_TOL) | ~same, axis=1)  # (s,)
-    candidates = []  # (segment index of the line, segments it stands for)
-    for c in np.unique(chain_of):
-        members = np.flatnonzero(chain_of == c)
-        ok = members[covers_chain[members]]
-        if len(ok):
-            candidates.append((int(ok[np.argmax(dist[ok])]), members))
+    starts = np.flatnonzero(np.r_[True, chain_of[1:] != chain_of[:-1]])
+    # covers[i]: line i leaves its whole chain beyond it.
+    covers = np.minimum.reduceat(np.where(side >= -COVER_TOL, 1, 0), starts, axis=1)[
+        np.arange(len(h)), np.searchsorted(starts, np.arange(len(h)), side="right") - 1] == 1
+    # Per chain, the farthest covering line; a chain without one keeps all its segments.
+    score = np.where(covers, dist, -np.inf)
+    best = starts + np.array([np.argmax(score[a:b]) for a, b in
+                              zip(starts, np.r_[starts[1:], len(h)], strict=True)], dtype=int)
+    chain_ok = np.isfinite(score[best])
+    lines_idx, group_start = [], []  # candidate line, and the first of the segments it covers
+    pos_in = 0
+    perm = []
+    for c, (a, b) in enumerate(zip(starts, np.r_[starts[1:], len(h)], strict=True)):
+        if chain_ok[c]:
+            lines_idx.append(int(best[c]))
+            group_start.append(pos_in)
+            perm.extend(range(a, b))
+            pos_in += b - a
         else:
-            candidates.extend((int(m), np.array([m])) for m in members)
-    candidates.sort(key=lambda cand: dist[cand[0]])
+            for m in range(a, b):
+                lines_idx.append(m)
+                group_start.append(pos_in)
+                perm.append(m)
+                pos_in += 1
+    cand = np.asarray(lines_idx, dtype=int)
+    # dominated[k, c]: candidate c's segments all lie beyond candidate k's line (within the
+    # redundancy tolerance).
+    dominated = (np.minimum.reduceat(side[np.ix_(cand, perm)], group_start, axis=1)
+                 >= -redundancy).tolist()
     keep: list[int] = []
-    for i, members in candidates:
-        if keep and np.any(np.all(side[np.ix_(keep, members)] >= -redundancy, axis=1)):
-            continue
-        keep.append(i)
-    k = np.asarray(keep, dtype=int)
+    for c in np.argsort(dist[cand], kind="stable").tolist():
+        if not any(dominated[k][c] for k in keep):
+            keep.append(c)
+    k = cand[np.asarray(keep, dtype=int)]
     return LineConstraints(h[k], l[k], segments[k], dist[k])
 
 

@@ -147,44 +147,53 @@ def polyline(points: np.ndarray, tolerance: float) -> np.ndarray:
     return np.flatnonzero(keep)
 
 
-def fit_vertices(points: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """Vertices (len(idx), 2) of the polyline whose pieces are the total-least-squares lines
-    of ``points[idx[k]:idx[k+1]+1]``: interior vertices where consecutive lines meet, the
-    ends projected on their lines. Using every return, not just the two at the ends, keeps
-    noise out of a line's direction."""
-    if len(idx) < 2:
-        return points[idx]
-    a, b = idx[:-1], idx[1:] + 1
-    zero = np.zeros((1, 2))
-    c1 = np.concatenate([zero, np.cumsum(points, axis=0)])
-    c2 = np.concatenate([np.zeros((1, 3)), np.cumsum(np.stack(
-        [points[:, 0] ** 2, points[:, 1] ** 2, points[:, 0] * points[:, 1]], axis=1), axis=0)])
-    n = (b - a)[:, None]
-    mean = (c1[b] - c1[a]) / n
-    sq = (c2[b] - c2[a]) / n
-    sxx = sq[:, 0] - mean[:, 0] ** 2
-    syy = sq[:, 1] - mean[:, 1] ** 2
-    sxy = sq[:, 2] - mean[:, 0] * mean[:, 1]
+def fit_vertices(points: np.ndarray, polylines: list[np.ndarray]) -> list[np.ndarray]:
+    """Refit polylines on ``points`` (p, 2): each polyline is an index array of its vertices
+    (at least 2). Each piece ``points[idx[k]:idx[k+1]+1]`` becomes its total-least-squares
+    line; interior vertices go where consecutive lines meet, the ends are projected on their
+    lines. Using every return, not just the two at the ends, keeps noise out of a line's
+    direction. All pieces of all polylines are fitted at once; returns the vertex arrays."""
+    if not polylines:
+        return []
+    a = np.concatenate([idx[:-1] for idx in polylines])
+    b = np.concatenate([idx[1:] for idx in polylines]) + 1
+    sums = np.concatenate([np.zeros((1, 5)), np.cumsum(np.column_stack(
+        [points, points[:, 0] ** 2, points[:, 1] ** 2, points[:, 0] * points[:, 1]]),
+        axis=0)])
+    m = (sums[b] - sums[a]) / (b - a)[:, None]
+    mean = m[:, :2]
+    sxx, syy = m[:, 2] - mean[:, 0] ** 2, m[:, 3] - mean[:, 1] ** 2
+    sxy = m[:, 4] - mean[:, 0] * mean[:, 1]
     phi = 0.5 * np.arctan2(2.0 * sxy, sxx - syy)  # direction of largest spread
     d = np.stack([np.cos(phi), np.sin(phi)], axis=1)
 
-    def project(p, k):
-        return mean[k] + ((p - mean[k]) @ d[k]) * d[k]
+    # Vertex k of a polyline with pieces j0..j1: the start of piece j0+k (and the end of
+    # piece j0+k-1). Project each raw vertex on the piece before and the piece after it.
+    n_pieces = np.array([len(idx) - 1 for idx in polylines])
+    first = np.concatenate([[0], np.cumsum(n_pieces)[:-1]])
+    corner = points[np.concatenate(polylines)]
+    before = np.concatenate([f + np.arange(-1, n) for f, n in zip(first, n_pieces, strict=True)])
+    after = np.concatenate([f + np.arange(0, n + 1) for f, n in zip(first, n_pieces, strict=True)])
+    is_first = np.concatenate([np.arange(n + 1) == 0 for n in n_pieces])
+    is_last = np.concatenate([np.arange(n + 1) == n for n in n_pieces])
+    before = np.where(is_first, after, before)
+    after = np.where(is_last, before, after)
 
-    verts = np.empty((len(idx), 2))
-    verts[0] = project(points[idx[0]], 0)
-    verts[-1] = project(points[idx[-1]], len(a) - 1)
-    for k in range(1, len(idx) - 1):
-        d1, d2 = d[k - 1], d[k]
-        cross = d1[0] * d2[1] - d1[1] * d2[0]
-        corner = points[idx[k]]
-        verts[k] = 0.5 * (project(corner, k - 1) + project(corner, k))
-        if abs(cross) > 0.035:  # beyond 2 deg the lines meet at a stable point
-            w = mean[k] - mean[k - 1]
-            meet = mean[k - 1] + (w[0] * d2[1] - w[1] * d2[0]) / cross * d1
-            if np.hypot(*(meet - corner)) < 0.3:  # else a short, noisy piece: keep the return
-                verts[k] = meet
-    return verts
+    def project(p, j):
+        return mean[j] + np.einsum("ij,ij->i", p - mean[j], d[j])[:, None] * d[j]
+
+    verts = 0.5 * (project(corner, before) + project(corner, after))
+    d1, d2 = d[before], d[after]
+    cross = d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]
+    w = mean[after] - mean[before]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (w[:, 0] * d2[:, 1] - w[:, 1] * d2[:, 0]) / cross
+    meet = mean[before] + t[:, None] * d1
+    # Lines more than 2 deg apart meet at a stable point; farther than 0.3 m from the return
+    # it is a short, noisy piece, and the projections stay.
+    use = (np.abs(cross) > 0.035) & (np.linalg.norm(meet - corner, axis=1) < 0.3)
+    verts = np.where(use[:, None], meet, verts)
+    return np.split(verts, np.cumsum(n_pieces + 1)[:-1])
 
 
 def convex_chains(vertices: np.ndarray, concave_tolerance_deg: float = 5.0) -> list[np.ndarray]:
@@ -210,16 +219,20 @@ def cluster_chains(clusters: Clusters, params: SegmentationParams,
     Returns the convex chains (each (v, 2) vertices, v >= 2) and, for each, the index of the
     cluster it came from.
     """
-    chains, owner = [], []
     tolerance = max(params.line_tolerance, 4.0 * params.noise_std)
     indices = range(len(clusters)) if which is None else which
+    owners, polylines = [], []
     for i in indices:
-        pts = clusters.cluster(int(i))
-        verts = fit_vertices(pts, polyline(pts, tolerance))
+        start, stop = clusters.bounds[int(i)]
+        if stop - start >= 2:
+            polylines.append(start + polyline(clusters.points[start:stop], tolerance))
+            owners.append(int(i))
+    chains, owner = [], []
+    for i, verts in zip(owners, fit_vertices(clusters.points, polylines), strict=True):
         for chain in convex_chains(verts, params.concave_tolerance_deg):
             if len(chain) >= 2:
                 chains.append(chain)
-                owner.append(int(i))
+                owner.append(i)
     return chains, np.asarray(owner, dtype=int)
 
 
