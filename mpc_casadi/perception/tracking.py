@@ -38,7 +38,7 @@ class TrackerParams:
     """Largest distance between a predicted track and its detection [m]."""
     ema_position: float = 0.5
     """EWMA weight of a new position measurement [0-1]."""
-    ema_velocity: float = 0.3
+    ema_velocity: float = 0.2
     """EWMA weight of a new velocity measurement [0-1]."""
     ema_radius: float = 0.2
     """EWMA weight of a new radius measurement [0-1]."""
@@ -54,6 +54,9 @@ class TrackerParams:
     """Cap of the uncertainty [m]: the inflated radius is a hard constraint of the MPC."""
     max_speed: float = 3.0
     """Velocity measurements are clipped to this speed (association glitches) [m/s]."""
+    fragment_ratio: float = 0.8
+    """A detection smaller than this fraction of its track's radius is a fragment (part of
+    the object, the rest split off or hidden): it updates nothing [-]."""
     moving_speed: float = 0.15
     """Tracks at least this fast are moving objects; slower ones stay static structure
     (their clusters become lines) [m/s]."""
@@ -147,7 +150,8 @@ def update(state: TrackerState, detections: np.ndarray, dt: float,
     """One tracker step ``dt`` seconds after the previous one.
 
     detections (m, 3) [x, y, r]. Returns the new state and, for each detection, the index
-    of its track in the new state (unmatched ones start tracks; -1 for a non-finite row).
+    of its track in the new state (unmatched ones start tracks; a fragment gets the track it
+    belongs to; -1 for a non-finite row).
     """
     det_in = np.asarray(detections, dtype=float).reshape(-1, 3)
     finite = np.all(np.isfinite(det_in), axis=1) & (det_in[:, 2] > 0)
@@ -164,6 +168,11 @@ def update(state: TrackerState, detections: np.ndarray, dt: float,
         rows, cols = linear_sum_assignment(np.where(cost <= gate[:, None], cost, big))
         ok = cost[rows, cols] <= gate[rows]
         rows, cols = rows[ok], cols[ok]
+    claimed, claimed_by = cols, rows  # detections that start no track, and their tracks
+    # A fragment of a known object (its cluster split at a grazing edge) would drag the
+    # estimate: it keeps the track from spawning a twin, but does not update it.
+    whole = (det[cols, 2] >= params.fragment_ratio * state.radius[rows]) | (state.hits[rows] < 2)
+    rows, cols = rows[whole], cols[whole]
 
     position, velocity = pred.copy(), state.velocity.copy()
     radius, measured, hits = state.radius.copy(), state.measured.copy(), state.hits.copy()
@@ -181,11 +190,11 @@ def update(state: TrackerState, detections: np.ndarray, dt: float,
         hits[rows] += 1
         unseen[rows] = 0.0
 
-    new = np.setdiff1d(np.arange(m), cols)
+    new = np.setdiff1d(np.arange(m), claimed)
     alive = unseen <= params.max_age
     index_of_old = np.cumsum(alive) - 1
     track_of = np.empty(m, dtype=int)
-    track_of[cols] = index_of_old[rows]
+    track_of[claimed] = np.where(alive[claimed_by], index_of_old[claimed_by], -1)
     track_of[new] = int(np.sum(alive)) + np.arange(len(new))
     n_new = len(new)
     state = TrackerState(
