@@ -97,3 +97,17 @@ def test_update_does_not_change_its_input_state():
     assert list(track_of) == [0, 1, -1]
     np.testing.assert_allclose(s1.velocity[0], [0.5, 0.0])  # first measurement initialises
     assert list(s1.ids) == [0, 1] and s1.next_id == 2
+
+
+def test_a_fragment_updates_nothing_and_starts_no_track():
+    params = tracking.TrackerParams()
+    state = tracking.TrackerState.empty()
+    for k in range(4):
+        state, _ = tracking.update(state, np.array([[0.2 * k, 3.0, 0.3]]), DT, params)
+    before = state
+    state, track_of = tracking.update(state, np.array([[0.75, 2.9, 0.1]]), DT, params)
+    assert len(state) == 1 and list(track_of) == [0]  # claimed by the track, no twin
+    np.testing.assert_allclose(state.velocity, before.velocity)
+    assert state.hits[0] == before.hits[0] and state.unseen[0] == pytest.approx(DT)
+    with pytest.raises(ValueError, match="dt > 0"):
+        tracking.update(state, np.zeros((0, 3)), 0.0, params)

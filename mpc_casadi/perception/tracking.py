@@ -153,6 +153,8 @@ def update(state: TrackerState, detections: np.ndarray, dt: float,
     of its track in the new state (unmatched ones start tracks; a fragment gets the track it
     belongs to; -1 for a non-finite row).
     """
+    if not dt > 0:
+        raise ValueError(f"tracker step needs dt > 0, got {dt}")
     det_in = np.asarray(detections, dtype=float).reshape(-1, 3)
     finite = np.all(np.isfinite(det_in), axis=1) & (det_in[:, 2] > 0)
     det = det_in[finite]
