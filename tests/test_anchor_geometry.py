@@ -1,0 +1,128 @@
+"""Geometry of thesis Chapter 4 (mpc_casadi.anchor.geometry / collision)."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from mpc_casadi.anchor import ObstacleFrame, potential_collisions
+from mpc_casadi.anchor import geometry as g
+
+coord = st.floats(-20, 20, allow_nan=False)
+point = st.tuples(coord, coord).map(np.array)
+radius = st.floats(0.1, 5.0)
+
+
+@given(point, point, point)
+def test_signed_distance_is_projection_on_the_normal(p, v, p0):
+    d = g.signed_distance(p, v, p0)
+    if np.linalg.norm(v) < 1e-9:
+        assert d == 0.0
+        return
+    # |d| is the distance to the line (Eq. 4.11); the sign says which side (Eq. 4.12).
+    foot = p - d * v / np.linalg.norm(v)
+    assert abs(np.dot(foot - p0, v)) <= 1e-9 * (1 + np.linalg.norm(v) * 40)
+    assert g.distance_to_line(p, v, p0) == abs(d)
+
+
+@given(point, point, radius)
+def test_tangent_points_touch_the_circle_at_right_angles(p, c, r):
+    t1, t2, exists = g.tangent_points(p, c, r)
+    for t in (t1, t2):
+        assert np.all(np.isfinite(t))
+        assert abs(np.linalg.norm(t - c) - r) <= 1e-9 * max(1.0, r)
+        if exists:
+            assert abs(np.dot(t - c, t - p)) <= 1e-7 * (1 + np.linalg.norm(p - c) ** 2)
+    assert exists == (np.linalg.norm(p - c) >= r)
+
+
+@given(point, point, radius, st.floats(0.0, 2 * np.pi), st.floats(0.0, 2 * np.pi))
+def test_tangent_intersection_is_on_both_tangents(c, _, r, a1, a2):
+    u1, u2 = np.array([np.cos(a1), np.sin(a1)]), np.array([np.cos(a2), np.sin(a2)])
+    if 1 + u1 @ u2 < 1e-3:
+        return  # nearly parallel tangents meet far away
+    x = g.tangent_intersection(c, r, u1, u2)
+    for u in (u1, u2):  # the tangent at c + r u is {x : (x - c).u = r}
+        assert abs((x - c) @ u - r) <= 1e-6 * max(1.0, np.linalg.norm(x - c))
+
+
+@given(point, point, point, point)
+def test_intersect_lines_lies_on_both(p1, d1, p2, d2):
+    x, ok = g.intersect_lines(p1, d1, p2, d2)
+    if ok and np.linalg.norm(d1) > 1e-3 and np.linalg.norm(d2) > 1e-3:
+        cross = abs(d1[0] * d2[1] - d1[1] * d2[0]) / (np.linalg.norm(d1) * np.linalg.norm(d2))
+        if cross > 1e-3:
+            for p, d in ((p1, d1), (p2, d2)):
+                r = x - p
+                assert abs(r[0] * d[1] - r[1] * d[0]) <= 1e-6 * (1 + np.linalg.norm(r)) * (
+                    np.linalg.norm(d))
+
+
+@settings(max_examples=60)
+@given(point, point, point, point)
+def test_segment_distance_matches_dense_sampling(a0, a1, b0, b1):
+    d = g.segment_distance(a0, a1, b0, b1)
+    s = np.linspace(0, 1, 400)[:, None]
+    pa, pb = a0 + s * (a1 - a0), b0 + s * (b1 - b0)
+    brute = np.min(np.linalg.norm(pa[:, None] - pb[None], axis=-1))
+    step = max(np.linalg.norm(a1 - a0), np.linalg.norm(b1 - b0)) / 399
+    assert d <= brute + 1e-9
+    assert d >= brute - step - 1e-9
+
+
+@given(st.lists(point, min_size=2, max_size=6), st.floats(0.01, 1.0))
+def test_polyline_samples_are_evenly_spaced_on_the_polyline(corners, spacing):
+    corners = np.array(corners)
+    samples, at_corner = g.polyline_samples(corners, spacing)
+    total = np.sum(np.linalg.norm(np.diff(corners, axis=0), axis=1))
+    assert len(samples) == (0 if total <= 1e-12 else int(np.ceil(total / spacing - 1e-9)))
+    if len(samples) > 1:
+        steps = np.linalg.norm(np.diff(samples, axis=0), axis=1)
+        assert np.all(steps <= spacing + 1e-9)
+    dist = np.min([g.point_segment_distance(samples, a, b)
+                   for a, b in zip(corners[:-1], corners[1:], strict=True)], axis=0)
+    assert np.all(dist <= 1e-9 * (1 + total))
+    assert np.all(np.diff(at_corner) >= 0)
+
+
+def test_zero_vectors_are_defined():
+    u, n = g.unit(np.zeros(2))
+    assert n == 0.0 and np.array_equal(u, [1.0, 0.0])
+    t1, t2, exists = g.tangent_points(np.zeros(2), np.zeros(2), 1.0)
+    assert not exists and np.all(np.isfinite([t1, t2]))
+
+
+@settings(max_examples=80)
+@given(st.lists(point, min_size=1, max_size=30),
+       st.lists(st.tuples(coord, coord, st.floats(-2, 2), st.floats(-2, 2),
+                          st.floats(0.1, 1.0)), min_size=1, max_size=4),
+       st.floats(0.05, 0.5))
+def test_partitions_are_the_runs_of_eq_4_19(traj, obstacles, tau):
+    traj, obs = np.array(traj), np.array(obstacles)
+    frame = ObstacleFrame.from_array(obs, 0.7)
+    parts = potential_collisions(traj, frame, tau, 1.0)
+    for j in range(len(obs)):
+        # Eq. 4.19 point by point, the corridor taken open (touching l_s/l_f is not inside).
+        v = obs[j, 2:4]
+        speed = np.linalg.norm(v)
+        if speed < 0.05:
+            assert not np.any(parts.obstacle == j)
+            continue
+        d_s = obs[j, 4] + 0.7
+        p_b = obs[j, :2] - d_s * v / speed
+        normal = np.array([-v[1], v[0]])
+        inside = [(g.distance_to_line(x, normal, obs[j, :2]) < d_s - 1e-6)
+                  and g.signed_distance(x, v, p_b) >= 0 for x in traj]
+        runs, k = [], 0
+        while k < len(traj):
+            if inside[k]:
+                start = k
+                while k < len(traj) and inside[k]:
+                    k += 1
+                runs.append((start, k - start))
+            else:
+                k += 1
+        mine = parts.obstacle == j
+        assert sorted(zip(parts.k_c[mine], parts.n_c[mine], strict=True)) == runs
+        # t_c (Eq. 4.22): back line to the first point, over the speed.
+        for k_c, t_c in zip(parts.k_c[mine], parts.t_c[mine], strict=True):
+            assert np.isclose(t_c, g.distance_to_line(traj[k_c], v, p_b) / speed)
