@@ -33,6 +33,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, help="output folder (default: a new cache folder)")
     run.add_argument("--backend", help="override controller.backend")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    run.add_argument("--animate", action="store_true",
+                     help="also write the run as an animation (animation.gif)")
 
     bench = sub.add_parser("bench", help="run a benchmark")
     bench.add_argument("kind", help="benchmark kind: " + (", ".join(BENCHMARKS) or "none yet"))
@@ -76,6 +78,10 @@ def cmd_run(args) -> int:
     finally:
         bar.close()
     summary = write_run(result, out, plots=not args.no_plots)
+    if args.animate and result.steps:
+        from .plots_avoidance import animate_run
+
+        animate_run(result, out / "animation.gif")
     print(f"{scenario.name}: {summary['steps']} steps, goal reached: {summary['goal_reached']}, "
           f"collisions: {summary['collisions']}, loop time median "
           f"{summary['loop_time_ms']['median']:.3f} ms")

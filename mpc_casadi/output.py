@@ -81,4 +81,8 @@ def write_run(result: RunResult, out_dir: Path, plots: bool = True) -> dict:
         from .plots import save_plots  # matplotlib only when plots are wanted
 
         save_plots(result, out_dir)
+        if "anchor_t_new" in result.log:  # avoidance.anchor_points: Fig. 5.20-5.24 style
+            from .plots_avoidance import save_avoidance_plots
+
+            save_avoidance_plots(result, out_dir)
     return summary

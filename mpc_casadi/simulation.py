@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .anchor.loop import AnchorLoop
 from .config import Scenario
 from .controller import Controller, ControllerState, Outcome
 from .model import point_position, rk4_unicycle, wheels_to_unicycle
@@ -73,9 +74,13 @@ class RunLog:
     outcome: list = field(default_factory=list)
     loop_time: list = field(default_factory=list)
     goal_index: list = field(default_factory=list)
+    anchor: dict[str, list] = field(default_factory=dict)
+    """Anchor-point generator records (``avoidance.anchor_points``), as ``anchor_<key>``."""
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {k: np.asarray(v) for k, v in self.__dict__.items()}
+        out = {k: np.asarray(v) for k, v in self.__dict__.items() if k != "anchor"}
+        out.update({f"anchor_{k}": np.asarray(v) for k, v in self.anchor.items()})
+        return out
 
 
 @dataclass
@@ -128,6 +133,7 @@ def run(scenario: Scenario, controller: Controller | None = None,
     pose = np.array(rob.start, dtype=float)
     goal_index, time_to_goal, error = 0, None, None
     w_max, w_min = rob.v_max / rob.wheel_radius, rob.v_min / rob.wheel_radius
+    anchor = _anchor_loop(scenario, path, steps) if not goal_mode else None
 
     try:
         for k in range(steps):
@@ -151,6 +157,9 @@ def run(scenario: Scenario, controller: Controller | None = None,
             if done:
                 time_to_goal = t
                 break
+            if anchor is not None:
+                window, anchor = _anchor_step(anchor, log, p, seen, np.flatnonzero(visible),
+                                              segments)
 
             start = time.perf_counter()
             out, state = ctrl.step(state, pose, p, window, seen, segments)
@@ -193,3 +202,22 @@ def log_step(log: RunLog, t, pose, p, ref, window, out, wheels, true_obs, visibl
     log.outcome.append(int(out.outcome))
     log.loop_time.append(loop_time)
     log.goal_index.append(goal_index)
+
+
+# Anchor points (thesis Chapter 4): T_ref is run state; the MPC tracks T_new. ---------
+
+def _anchor_loop(scenario: Scenario, path: TimedPath, steps: int) -> AnchorLoop | None:
+    if not scenario.avoidance.anchor_points:
+        return None
+    tau = scenario.controller.tau
+    # The whole reference (Assumption 1: T_ref reaches the final position), then its end.
+    count = max(steps, int(np.ceil(path.duration / tau))) + scenario.controller.horizon + 1
+    samples = path.at(tau * np.arange(count))
+    return AnchorLoop.from_scenario(scenario, samples)
+
+
+def _anchor_step(anchor: AnchorLoop, log: RunLog, p, seen, seen_index, segments):
+    window, anchor, record = anchor.step(p, seen, seen_index, segments)
+    for key, value in record.items():
+        log.anchor.setdefault(key, []).append(value)
+    return window, anchor
