@@ -4,7 +4,7 @@
 reference (100 s at tau = 0.2 s); each scene is timed over many calls and the median and p99 of
 all calls are printed. Run from the repository root:
 
-    python benchmarks/anchor_generator.py [--scenes 50] [--repeats 40]
+    python -m benchmarks.anchor_generator [--scenes 50] [--repeats 40] [--random]
 
 Times depend on the machine (and its load); quote them with the command.
 """
@@ -19,8 +19,10 @@ import numpy as np
 from mpc_casadi.anchor import AnchorParams, modify_trajectory
 
 
-def scene(rng: np.random.Generator, n_obs: int, n_points: int, tau: float, speed: float):
-    """A bent reference from the origin and pedestrians heading across it."""
+def scene(rng: np.random.Generator, n_obs: int, n_points: int, tau: float, speed: float,
+          colliding: bool = True):
+    """A bent reference from the origin and pedestrians within 10 m: all on a collision
+    course with it (``colliding``), or walking in random directions."""
     t = tau * np.arange(n_points)
     heading = np.pi / 4 + 0.3 * np.sin(t / 30.0)
     step = speed * tau * np.stack([np.cos(heading), np.sin(heading)], -1)
@@ -34,6 +36,8 @@ def scene(rng: np.random.Generator, n_obs: int, n_points: int, tau: float, speed
         v = rng.uniform(0.5, 1.2, len(hit))[:, None] * np.stack([np.cos(angle),
                                                                   np.sin(angle)], -1)
         p = ref[hit] - v * (tau * hit)[:, None]
+        if not colliding:
+            p = rng.uniform(-10, 10, (len(hit), 2))
         seen = np.hypot(p[:, 0], p[:, 1]) <= 10.0
         pos, vel = np.concatenate([pos, p[seen]]), np.concatenate([vel, v[seen]])
     pos, vel = pos[:n_obs], vel[:n_obs]
@@ -47,6 +51,8 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=40)
     parser.add_argument("--obstacles", type=int, default=10)
     parser.add_argument("--points", type=int, default=500)
+    parser.add_argument("--random", action="store_true",
+                        help="pedestrians in random directions instead of all colliding")
     args = parser.parse_args()
     tau, speed = 0.2, 0.36
     params = AnchorParams(tau=tau, speed=speed, robot_radius=0.4, safety_distance=0.3,
@@ -55,7 +61,7 @@ def main() -> None:
     segments = np.array([[[-20.0, -15.0], [60.0, -15.0]], [[-20.0, 60.0], [60.0, 60.0]]])
     times, avoided = [], []
     for _ in range(args.scenes):
-        ref, obs = scene(rng, args.obstacles, args.points, tau, speed)
+        ref, obs = scene(rng, args.obstacles, args.points, tau, speed, not args.random)
         result = modify_trajectory(ref, ref[0], obs, segments, params)
         assert np.all(np.isfinite(result.t_new)) and len(result.t_new) > 0
         avoided.append(len(result.avoided))
@@ -64,7 +70,8 @@ def main() -> None:
             modify_trajectory(ref, ref[0], obs, segments, params)
             times.append(time.perf_counter() - start)
     ms = 1e3 * np.asarray(times)
-    print(f"{args.obstacles} obstacles, {args.points}-point reference, "
+    kind = "random directions" if args.random else "all on a collision course"
+    print(f"{args.obstacles} obstacles ({kind}), {args.points}-point reference, "
           f"{len(ms)} calls over {args.scenes} scenes "
           f"(mean {np.mean(avoided):.1f} obstacles avoided per scene)")
     print(f"median {np.median(ms):.3f} ms  p99 {np.percentile(ms, 99):.3f} ms  "

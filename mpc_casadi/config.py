@@ -99,7 +99,8 @@ class AvoidanceConfig:
 
     anchor_points: bool = False
     """Feed the MPC from the anchor-point generator (thesis Chapter 4, Algorithm 2): the
-    reference is bent behind moving obstacles, with the same ``safety_distance``."""
+    reference is bent behind moving obstacles, with the same ``safety_distance``
+    (``track`` references only; see docs/anchor_points.md)."""
     position_constraints: PositionConstraints = "plain"
     """``plain``: tangent half-planes to each enlarged obstacle (Eq. 3.68-3.81); ``none``."""
     safety_distance: NonNegative = 0.3

@@ -157,11 +157,10 @@ def run(scenario: Scenario, controller: Controller | None = None,
             if done:
                 time_to_goal = t
                 break
-            if anchor is not None:
-                window, anchor = _anchor_step(anchor, log, p, seen, np.flatnonzero(visible),
-                                              segments)
 
             start = time.perf_counter()
+            if anchor is not None:  # part of the loop: its time counts in loop_time
+                window, anchor, record = anchor.step(p, seen, np.flatnonzero(visible), segments)
             out, state = ctrl.step(state, pose, p, window, seen, segments)
             loop_time = time.perf_counter() - start
 
@@ -171,6 +170,8 @@ def run(scenario: Scenario, controller: Controller | None = None,
                                           rob.wheel_distance)
             log_step(log, t, pose, p, path.at(t) if not goal_mode else window[0], window, out,
                      wheels, true_obs, visible, loop_time, goal_index)
+            if anchor is not None:
+                _log_anchor(log, record)
             pose = rk4_unicycle(pose, v, omega, tau, sim.substeps)
             if progress is not None:
                 progress(k + 1, steps)
@@ -216,8 +217,6 @@ def _anchor_loop(scenario: Scenario, path: TimedPath, steps: int) -> AnchorLoop 
     return AnchorLoop.from_scenario(scenario, samples)
 
 
-def _anchor_step(anchor: AnchorLoop, log: RunLog, p, seen, seen_index, segments):
-    window, anchor, record = anchor.step(p, seen, seen_index, segments)
+def _log_anchor(log: RunLog, record: dict[str, np.ndarray]) -> None:
     for key, value in record.items():
         log.anchor.setdefault(key, []).append(value)
-    return window, anchor

@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mpc_casadi.anchor import ObstacleFrame, potential_collisions
+from mpc_casadi.anchor import ObstacleFrame, potential_collisions, required_velocity
 from mpc_casadi.anchor import geometry as g
 
 coord = st.floats(-20, 20, allow_nan=False)
@@ -126,3 +126,36 @@ def test_partitions_are_the_runs_of_eq_4_19(traj, obstacles, tau):
         # t_c (Eq. 4.22): back line to the first point, over the speed.
         for k_c, t_c in zip(parts.k_c[mine], parts.t_c[mine], strict=True):
             assert np.isclose(t_c, g.distance_to_line(traj[k_c], v, p_b) / speed)
+
+
+@settings(max_examples=80)
+@given(st.floats(-np.pi, np.pi), st.floats(0.3, 1.5), st.floats(2.0, 12.0),
+       st.floats(-6.0, 6.0), st.floats(-0.8, 0.8), st.floats(0.0, 2.0))
+def test_required_velocity_band_is_the_first_point_time_window(angle, speed, x_c, lag, off,
+                                                               margin):
+    # Eq. 4.23's ||V_r|| lies in (V_lo, V_hi) exactly when the partition's first point is
+    # reached in (t_in - margin_before, t_out + margin_after).
+    tau, v_ref = 0.2, 0.36
+    traj = np.column_stack([v_ref * tau * np.arange(200), np.zeros(200)])
+    v = speed * np.array([np.cos(angle), np.sin(angle)])
+    obs = np.array([[x_c, off, 0.0, 0.0, 0.3]])
+    obs[0, :2] -= v * (x_c / v_ref + lag)
+    obs[0, 2:4] = v
+    frame = ObstacleFrame.from_array(obs, 0.7)
+    parts = potential_collisions(traj, frame, tau, margin, 0.0)
+    for row in range(len(parts)):
+        k_c = int(parts.k_c[row])
+        if k_c == 0:
+            continue
+        rv = required_velocity(traj, parts, row, frame, tau, margin, 0.0)
+        rel = traj[k_c] - obs[0, :2]
+        e = v / speed
+        lat, lon = rel @ np.array([-e[1], e[0]]), rel @ e
+        half = np.sqrt(max(1.0**2 - lat**2, 0.0))
+        t_in, t_out, t_arr = (lon - half) / speed, (lon + half) / speed, tau * k_c
+        inside = t_in - margin < t_arr < t_out
+        if min(abs(t_arr - (t_in - margin)), abs(t_arr - t_out)) < 1e-6:
+            continue  # on the boundary
+        assert np.isclose(rv.v_r, rv.s_c / parts.t_c[row])
+        assert np.isclose(rv.s_c, v_ref * tau * k_c)
+        assert (rv.v_lo < rv.v_r < rv.v_hi) == inside

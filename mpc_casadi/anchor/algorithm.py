@@ -290,8 +290,14 @@ def is_free_map(corners: np.ndarray, segments: np.ndarray, robot_radius: float) 
     """No leg of the polyline comes closer than r_w to a wall segment."""
     if len(segments) == 0 or len(corners) < 2:
         return True
+    # Only walls whose bounding box comes within r_w of the polyline's can be hit.
+    lo, hi = corners.min(axis=0) - robot_radius, corners.max(axis=0) + robot_radius
+    near = np.all((segments.max(axis=1) >= lo) & (segments.min(axis=1) <= hi), axis=1)
+    if not near.any():
+        return True
+    walls = segments[near]
     a0, a1 = corners[:-1, None, :], corners[1:, None, :]
-    d = segment_distance(a0, a1, segments[None, :, 0, :], segments[None, :, 1, :])
+    d = segment_distance(a0, a1, walls[None, :, 0, :], walls[None, :, 1, :])
     return bool(np.all(d >= robot_radius))
 
 

@@ -24,6 +24,7 @@ partition (see docs/algorithm.md, "Anchor points (Chapter 4)").
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -234,11 +235,12 @@ def required_velocity(traj: np.ndarray, parts: Partitions, row: int, frame: Obst
     """
     k_c, j = int(parts.k_c[row]), int(parts.obstacle[row])
     steps = np.diff(np.asarray(traj, float)[: k_c + 1], axis=0)
-    s_c = float(np.sum(np.sqrt(np.sum(steps * steps, axis=1))))
-    rel = np.asarray(traj[k_c], float) - frame.p_o[j]
-    lat, lon = float(rel @ frame.n[j]), float(rel @ frame.e[j])
-    d_s, sp = float(frame.d_s[j]), float(frame.speed_safe[j])
-    half = float(np.sqrt(max(d_s**2 - lat**2, 0.0)))
+    s_c = float(np.hypot(steps[:, 0], steps[:, 1]).sum())
+    dx, dy = float(traj[k_c][0] - frame.p_o[j, 0]), float(traj[k_c][1] - frame.p_o[j, 1])
+    ex, ey = float(frame.e[j, 0]), float(frame.e[j, 1])
+    lat, lon = -ey * dx + ex * dy, ex * dx + ey * dy
+    d_s, sp = float(frame.d_s[j]), max(float(frame.speed[j]), TINY)
+    half = math.sqrt(max(d_s**2 - lat**2, 0.0))
     t_c = max(float(parts.t_c[row]), TINY)
     v_bar = s_c / (tau * k_c) if k_c > 0 else 0.0
     return RequiredVelocity(s_c, s_c / t_c,
@@ -252,10 +254,13 @@ def first_collision(parts: Partitions) -> int | None:
     Per obstacle, the suitable partition with the smallest t_c (thesis, after Eq. 4.23);
     among obstacles, the one met first along the trajectory (smallest k_c, then t_c).
     """
-    rows = np.flatnonzero(parts.suitable)
-    if len(rows) == 0:
+    rows = np.flatnonzero(parts.suitable).tolist()
+    if not rows:
         return None
-    order = rows[np.lexsort((parts.t_c[rows], parts.obstacle[rows]))]
-    _, first = np.unique(parts.obstacle[order], return_index=True)
-    best = order[first]
-    return int(best[np.lexsort((parts.t_c[best], parts.k_c[best]))[0]])
+    obstacle, t_c, k_c = parts.obstacle.tolist(), parts.t_c.tolist(), parts.k_c.tolist()
+    best: dict[int, int] = {}
+    for r in rows:  # few rows: plain Python beats array calls here
+        j = obstacle[r]
+        if j not in best or t_c[r] < t_c[best[j]]:
+            best[j] = r
+    return min(best.values(), key=lambda r: (k_c[r], t_c[r]))

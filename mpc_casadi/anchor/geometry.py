@@ -108,24 +108,27 @@ def intersect_lines(p1: np.ndarray, d1: np.ndarray, p2: np.ndarray, d2: np.ndarr
 
 def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Distance of points p to segments [a, b] (a == b allowed)."""
-    ab = b - a
-    t = np.clip(dot(p - a, ab) / np.maximum(dot(ab, ab), TINY), 0.0, 1.0)
-    return norm(p - (a + t[..., None] * ab))
+    px, py = p[..., 0] - a[..., 0], p[..., 1] - a[..., 1]
+    bx, by = b[..., 0] - a[..., 0], b[..., 1] - a[..., 1]
+    t = np.clip((px * bx + py * by) / np.maximum(bx * bx + by * by, TINY), 0.0, 1.0)
+    return np.hypot(px - t * bx, py - t * by)
 
 
 def segment_distance(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray
                      ) -> np.ndarray:
     """Minimum distance between segments [a0, a1] and [b0, b1] (broadcast)."""
     da, db = a1 - a0, b1 - b0
-    # Proper crossing: the endpoints of each lie strictly on both sides of the other.
+
     def side(o, d, q):
         return d[..., 0] * (q[..., 1] - o[..., 1]) - d[..., 1] * (q[..., 0] - o[..., 0])
+
+    # Proper crossing: the endpoints of each lie strictly on both sides of the other.
     crosses = ((side(a0, da, b0) * side(a0, da, b1) < 0)
                & (side(b0, db, a0) * side(b0, db, a1) < 0))
-    ends = np.minimum.reduce([point_segment_distance(a0, b0, b1),
-                              point_segment_distance(a1, b0, b1),
-                              point_segment_distance(b0, a0, a1),
-                              point_segment_distance(b1, a0, a1)])
+    ends = np.minimum(np.minimum(point_segment_distance(a0, b0, b1),
+                                 point_segment_distance(a1, b0, b1)),
+                      np.minimum(point_segment_distance(b0, a0, a1),
+                                 point_segment_distance(b1, a0, a1)))
     return np.where(crosses, 0.0, ends)
 
 
