@@ -74,7 +74,8 @@ def test_polyline_samples_are_evenly_spaced_on_the_polyline(corners, spacing):
     corners = np.array(corners)
     samples, at_corner = g.polyline_samples(corners, spacing)
     total = np.sum(np.linalg.norm(np.diff(corners, axis=0), axis=1))
-    assert len(samples) == (0 if total <= 1e-12 else int(np.ceil(total / spacing - 1e-9)))
+    usable = total - 1e-9  # the end itself is left to the caller
+    assert len(samples) == (int(np.ceil(usable / spacing)) if usable > 0 else 0)
     if len(samples) > 1:
         steps = np.linalg.norm(np.diff(samples, axis=0), axis=1)
         assert np.all(steps <= spacing + 1e-9)
