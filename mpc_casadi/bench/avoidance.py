@@ -34,7 +34,8 @@ SCENARIOS = ("thesis_5_5_crossing", "thesis_5_6_fast_crossing", "thesis_5_7_thre
 
 #: Not a thesis scenario: 5.7-three with the reference at 0.25 m/s (duration 120 s). With
 #: the SPEC's reconstruction (0.36 m/s) no pedestrian of 5.7 meets the reference in time;
-#: slower, all three do, and one avoidance runs into another as the thesis describes.
+#: slower, all three come within the safety distance of it (the generator avoids the
+#: first and third; delayed by them, the robot meets the second no more).
 SLOW_5_7 = ("thesis_5_7_three", 0.25, 120.0)
 
 #: method -> (avoidance.anchor_points, avoidance.position_constraints)
