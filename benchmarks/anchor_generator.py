@@ -59,23 +59,27 @@ def main() -> None:
                           point_offset=0.2)
     rng = np.random.default_rng(0)
     segments = np.array([[[-20.0, -15.0], [60.0, -15.0]], [[-20.0, 60.0], [60.0, 60.0]]])
-    times, avoided = [], []
+    times, cpu_times, avoided = [], [], []
     for _ in range(args.scenes):
         ref, obs = scene(rng, args.obstacles, args.points, tau, speed, not args.random)
         result = modify_trajectory(ref, ref[0], obs, segments, params)
         assert np.all(np.isfinite(result.t_new)) and len(result.t_new) > 0
         avoided.append(len(result.avoided))
         for _ in range(args.repeats):
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             modify_trajectory(ref, ref[0], obs, segments, params)
             times.append(time.perf_counter() - start)
-    ms = 1e3 * np.asarray(times)
+            cpu_times.append(time.process_time() - cpu)
+    ms, cpu_ms = 1e3 * np.asarray(times), 1e3 * np.asarray(cpu_times)
     kind = "random directions" if args.random else "all on a collision course"
     print(f"{args.obstacles} obstacles ({kind}), {args.points}-point reference, "
           f"{len(ms)} calls over {args.scenes} scenes "
           f"(mean {np.mean(avoided):.1f} obstacles avoided per scene)")
-    print(f"median {np.median(ms):.3f} ms  p99 {np.percentile(ms, 99):.3f} ms  "
+    print(f"wall time: median {np.median(ms):.3f} ms  p99 {np.percentile(ms, 99):.3f} ms  "
           f"max {ms.max():.3f} ms")
+    # CPU time of this process: what the call costs when the shared cores are busy.
+    print(f"CPU time:  median {np.median(cpu_ms):.3f} ms  "
+          f"p99 {np.percentile(cpu_ms, 99):.3f} ms")
 
 
 if __name__ == "__main__":

@@ -158,9 +158,7 @@ class CorridorPoints:
         # obstacles have a negative corridor half-width.
         mask = np.abs(lat) < frame.corridor
         mask &= lon >= -frame.d_s
-        pts, obs = np.nonzero(mask)
-        order = np.lexsort((pts, obs))
-        pts, obs = pts[order], obs[order]
+        obs, pts = np.nonzero(mask.T)  # sorted by obstacle, then index
         return cls(pts + offset, obs, lat[pts, obs], lon[pts, obs])
 
     def spliced(self, start: int, stop: int, new: CorridorPoints, new_len: int
@@ -172,7 +170,7 @@ class CorridorPoints:
         index = np.concatenate([np.where(self.index[keep] >= stop, self.index[keep] + shift,
                                          self.index[keep]), new.index])
         obstacle = np.concatenate([self.obstacle[keep], new.obstacle])
-        order = np.lexsort((index, obstacle))
+        order = np.argsort(obstacle * (int(index.max(initial=0)) + 1) + index, kind="stable")
         return CorridorPoints(index[order], obstacle[order],
                               np.concatenate([self.lat[keep], new.lat])[order],
                               np.concatenate([self.lon[keep], new.lon])[order])
