@@ -228,3 +228,15 @@ def test_shift_and_window():
     w = window(ref, 7)
     assert w.shape == (8, 2) and np.array_equal(w[5:], np.repeat(ref[-1:], 3, axis=0))
     assert CONTACT_TOL < 1e-3
+
+
+def test_a_crowd_is_bounded_by_max_avoidances():
+    rng = np.random.default_rng(1)
+    ref = straight_reference(300)
+    hit = rng.integers(5, 150, 200)
+    angle = rng.uniform(0, 2 * np.pi, 200)
+    v = 0.8 * np.column_stack([np.cos(angle), np.sin(angle)])
+    obs = np.column_stack([ref[hit] - v * (TAU * hit)[:, None], v, np.full(200, 0.3)])
+    res = modify_trajectory(ref, ref[0], obs, NO_MAP, params())
+    assert 1 <= len(res.avoided) <= params().max_avoidances
+    assert np.all(np.isfinite(res.t_new)) and np.all(np.isfinite(res.t_ref))

@@ -121,3 +121,18 @@ def test_three_pedestrians_with_a_slower_reference(thesis):
     assert s["collisions"] == 0 and s["min_clearance"] >= 0.3
     assert s["goal_reached"] and bench.final_path_error(res) < 0.1
     assert dataclasses.asdict(res.scenario)["reference"]["speed"] == speed
+
+
+def test_hundreds_of_obstacles_give_finite_limited_commands():
+    rng = np.random.default_rng(0)
+    obstacles = [{"position": [float(x), float(y)], "velocity": [float(a), float(b)],
+                  "radius": 0.3}
+                 for x, y, a, b in zip(rng.uniform(-8, 8, 300), rng.uniform(-8, 8, 300),
+                                       rng.uniform(-1, 1, 300), rng.uniform(-1, 1, 300),
+                                       strict=True)]
+    res = run(scenario_from_dict(dict(CROSSING, duration=1.0, obstacles=obstacles)))
+    assert res.error is None and res.steps == 5
+    bound = res.scenario.robot.v_max / res.scenario.robot.wheel_radius
+    assert np.all(np.isfinite(res.log["wheels_cmd"]))
+    assert np.all(np.abs(res.log["wheels_cmd"]) <= bound * (1 + 1e-9))
+    assert res.log["anchor_obstacle"].shape == (5, 300)

@@ -44,6 +44,7 @@ class StopReason(enum.Enum):
     NO_COLLISION = "no_collision"
     ALREADY_AVOIDED = "already_avoided"
     MAP = "map"
+    LIMIT = "limit"
 
 
 @dataclass(frozen=True)
@@ -69,11 +70,16 @@ class AnchorParams:
     collision (the robot ahead of its reference) [s]."""
     min_obstacle_speed: float = MIN_OBSTACLE_SPEED
     """Slower obstacles are left to the position constraints and the map [m/s]."""
+    max_avoidances: int = 16
+    """At most this many obstacles are avoided per step (Algorithm 2 allows n_obs): bounds
+    the time of a step in a crowd, where the method is not meant to be used anyway."""
 
     def __post_init__(self) -> None:
         for name in ("tau", "speed", "robot_radius"):
             if not np.isfinite(getattr(self, name)) or getattr(self, name) <= 0:
                 raise ValueError(f"AnchorParams.{name} must be a positive number")
+        if self.max_avoidances < 1:
+            raise ValueError("AnchorParams.max_avoidances must be at least 1")
         for name in ("safety_distance", "point_offset", "margin_before",
                      "margin_after", "min_obstacle_speed"):
             if not np.isfinite(getattr(self, name)) or getattr(self, name) < 0:
@@ -380,6 +386,9 @@ def modify_trajectory(t_ref: np.ndarray, robot_position: np.ndarray, obstacles: 
         parts, row = get_potential_collision(work.corridor, frame, params)
         if row is None:
             stop = StopReason.NO_COLLISION
+            break
+        if len(done) >= params.max_avoidances:
+            stop = StopReason.LIMIT
             break
         j = int(parts.obstacle[row])
         if j in done:
