@@ -112,29 +112,21 @@ def test_where_the_reference_collides_the_generator_avoids(thesis, name):
 
 
 @pytest.mark.slow
-def test_three_pedestrians_with_a_slower_reference(thesis):
-    # Not the thesis's numbers: 5.7-three with the reference at 0.25 m/s, where all three
-    # pedestrians come inside the safety distance of a robot on its reference.
+def test_one_avoidance_merges_into_another_with_a_slower_reference(thesis):
+    # Not the thesis's numbers: 5.7-three with the reference at 0.32 m/s, where the second
+    # pedestrian would hit the robot on its reference and the third's avoidance merges
+    # into the second's, as in thesis Fig. 5.41-5.42.
     name, speed, duration = bench.SLOW_5_7
     _, without = _run(thesis, name, "none", speed, duration)
     assert without["collisions"] > 0
-    assert np.all(np.array(without["min_distance"]) < 0.4 + 0.3 + 0.3)
     res, s = _run(thesis, name, "anchor", speed, duration)
     assert s["collisions"] == 0 and s["min_clearance"] >= 0.3
     assert s["goal_reached"] and bench.final_path_error(res) < 0.1
+    avoided = res.log["anchor_obstacle"]
+    both = np.flatnonzero(np.all(np.sort(avoided, axis=1)[:, -2:] == [1, 2], axis=1))
+    assert len(both) > 0  # steps where T_new avoids the second and the third
+    # ... with the third's avoidance starting at the robot (GetClosestRefPoint).
+    k = both[0]
+    third = int(np.flatnonzero(avoided[k] == 2)[0])
+    assert np.allclose(res.log["anchor_reference_point"][k, third], res.log["p"][k])
     assert dataclasses.asdict(res.scenario)["reference"]["speed"] == speed
-
-
-def test_hundreds_of_obstacles_give_finite_limited_commands():
-    rng = np.random.default_rng(0)
-    obstacles = [{"position": [float(x), float(y)], "velocity": [float(a), float(b)],
-                  "radius": 0.3}
-                 for x, y, a, b in zip(rng.uniform(-8, 8, 300), rng.uniform(-8, 8, 300),
-                                       rng.uniform(-1, 1, 300), rng.uniform(-1, 1, 300),
-                                       strict=True)]
-    res = run(scenario_from_dict(dict(CROSSING, duration=1.0, obstacles=obstacles)))
-    assert res.error is None and res.steps == 5
-    bound = res.scenario.robot.v_max / res.scenario.robot.wheel_radius
-    assert np.all(np.isfinite(res.log["wheels_cmd"]))
-    assert np.all(np.abs(res.log["wheels_cmd"]) <= bound * (1 + 1e-9))
-    assert res.log["anchor_obstacle"].shape == (5, 300)

@@ -34,7 +34,8 @@ from .collision import (
 )
 from .geometry import norm, polyline_samples, segment_distance
 
-#: An anchor tangent closer than this to parallel with l_b [rad-ish, 1 + cos] is not used.
+#: A tangent with 1 - cos(theta) below this (touching E at its front, parallel to l_b) is
+#: not used: it would meet l_b far away.
 PARALLEL_TOL = 1e-3
 
 

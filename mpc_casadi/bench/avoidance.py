@@ -32,11 +32,11 @@ from ..summary import obstacle_distances, summarize
 SCENARIOS = ("thesis_5_5_crossing", "thesis_5_6_fast_crossing", "thesis_5_7_three",
              "thesis_5_7_opposite")
 
-#: Not a thesis scenario: 5.7-three with the reference at 0.25 m/s (duration 120 s). With
+#: Not a thesis scenario: 5.7-three with the reference at 0.32 m/s (duration 110 s). With
 #: the SPEC's reconstruction (0.36 m/s) no pedestrian of 5.7 meets the reference in time;
-#: slower, all three come within the safety distance of it (the generator avoids the
-#: first and third; delayed by them, the robot meets the second no more).
-SLOW_5_7 = ("thesis_5_7_three", 0.25, 120.0)
+#: at 0.32 m/s the second one would hit the robot on its reference, and the third's
+#: avoidance, planned from the robot, merges into the second's (thesis Fig. 5.41-5.42).
+SLOW_5_7 = ("thesis_5_7_three", 0.32, 110.0)
 
 #: method -> (avoidance.anchor_points, avoidance.position_constraints)
 METHODS = {
