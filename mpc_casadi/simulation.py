@@ -154,9 +154,8 @@ def run(scenario: Scenario, controller: Controller | None = None,
                 window = path.window(t, n, tau)
                 done = t >= path.duration and np.linalg.norm(p - path.waypoints[-1]) <= (
                     scenario.reference.goal_tolerance)
-            if done:
+            if done:  # this step is still computed and logged: the log ends at the goal
                 time_to_goal = t
-                break
 
             start = time.perf_counter()
             if anchor is not None:  # part of the loop: its time counts in loop_time
@@ -172,6 +171,8 @@ def run(scenario: Scenario, controller: Controller | None = None,
                      wheels, true_obs, visible, loop_time, goal_index)
             if anchor is not None:
                 _log_anchor(log, record)
+            if done:
+                break
             pose = rk4_unicycle(pose, v, omega, tau, sim.substeps)
             if progress is not None:
                 progress(k + 1, steps)

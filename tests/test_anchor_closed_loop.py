@@ -97,9 +97,7 @@ def test_anchor_points_keep_the_safety_distance_and_return(thesis, name, method)
     assert s["min_clearance"] >= margin
     assert s["goal_reached"]
     assert bench.final_path_error(res) < 0.1  # back on the original path
-    # Late by its detour, the robot ends when P comes within goal_tolerance (0.1 m) of the
-    # goal; the last logged step is the one before, at most one step's travel farther.
-    assert s["final_tracking_error"] < 0.1 + 0.36 * res.scenario.controller.tau
+    assert s["final_tracking_error"] < 0.1  # and at its end, though late by the detour
 
 
 @pytest.mark.slow

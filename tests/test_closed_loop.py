@@ -24,7 +24,7 @@ def test_wall_scenario_meets_the_thesis_claims(thesis):
     assert s["max_acceleration"] <= sc.robot.a_max + 1e-6
     assert s["solver_failures"] == 0
     # Both goals were reached in order.
-    assert set(np.unique(result.log["goal_index"])) == {0, 1}
+    assert set(np.unique(result.log["goal_index"])) == {0, 1, 2}  # 2: the last goal reached
     # The wall margin binds on the way to the first goal (the constraint is really active).
     assert s["min_wall_clearance"] < sc.avoidance.safety_distance + sc.robot.radius
 
@@ -61,7 +61,8 @@ def test_summary_fields_match_the_log(tmp_path, thesis):
     assert s["solver_failures"] == int(np.sum(log["outcome"] != 0))
     assert s["loop_time_ms"]["median"] == pytest.approx(np.median(log["loop_time"]) * 1e3)
     assert s["goal_reached"] is True
-    assert s["time_to_goal"] == pytest.approx(steps * sc.controller.tau)
+    assert s["time_to_goal"] == pytest.approx(log["t"][-1])  # the last step is at the goal
+    assert s["final_tracking_error"] <= sc.reference.goal_tolerance
     rmse = np.sqrt(np.mean(np.sum((log["p"] - log["ref"]) ** 2, axis=1)))
     assert s["tracking_rmse"] == pytest.approx(rmse)
     for key in ("scenario", "min_wall_clearance", "fallbacks", "loop_time_ms"):
