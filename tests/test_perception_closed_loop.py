@@ -32,7 +32,7 @@ def test_wall_scenario_with_the_laser(seed, thesis):
     result = run(sc)
     s = summarize(result)
     assert result.error is None
-    assert s["goal_reached"] and set(np.unique(result.log["goal_index"])) == {0, 1}
+    assert s["goal_reached"] and set(np.unique(result.log["goal_index"])) == {0, 1, 2}
     assert s["min_wall_clearance"] >= 0.0
     assert s["solver_failures"] == 0
     # The perceived wall line binds as the map's does (within the noise).

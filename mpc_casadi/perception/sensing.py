@@ -86,3 +86,15 @@ def keep_snapshots(kept: dict, t: float, sensed: Sensed, pose, true_obstacles,
     if closest is None or clearance < closest.clearance:
         closest = snap
     return {"closest": closest, "last": snap}
+
+
+def label_tracks(tracks, true_obstacles, max_distance: float = 1.0) -> np.ndarray:
+    """For logs only: the scenario index of the true obstacle nearest each track (n,), -1
+    when none is within ``max_distance`` [m]. Nothing that controls the robot uses it."""
+    tracks = np.asarray(tracks, dtype=float).reshape(-1, 5)
+    truth = np.asarray(true_obstacles, dtype=float).reshape(-1, 5)
+    if len(tracks) == 0 or len(truth) == 0:
+        return np.full(len(tracks), -1, dtype=int)
+    d = np.linalg.norm(tracks[:, None, :2] - truth[None, :, :2], axis=2)
+    nearest = np.argmin(d, axis=1)
+    return np.where(d[np.arange(len(tracks)), nearest] <= max_distance, nearest, -1)
