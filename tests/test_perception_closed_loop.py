@@ -176,3 +176,33 @@ def test_corridor_with_pedestrians_seen_by_the_laser():
     assert s["collisions"] == 0 and s["min_clearance"] > 0
     assert s["min_wall_clearance"] >= 0.0
     assert s["max_wheel_speed_ratio"] <= 1 + 1e-6
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["thesis_5_5_crossing", "thesis_5_6_fast_crossing"])
+def test_anchor_points_avoid_tracked_pedestrians(name, thesis, monkeypatch):
+    """Crossings with the laser and anchor points: no collision, the goal reached, and the
+    generator was given the tracker's estimates (never a ground-truth row)."""
+    from mpc_casadi.anchor import loop
+
+    sc = _with(thesis(name), sensor={"mode": "laser", "noise_std": 0.02, "dropout": 0.02},
+               avoidance={"anchor_points": True})
+    given = []
+    original = loop.AnchorLoop.step
+
+    def spy(self, p, seen, seen_index, segments):
+        given.append(np.array(seen))
+        return original(self, p, seen, seen_index, segments)
+
+    monkeypatch.setattr(loop.AnchorLoop, "step", spy)
+    result = run(sc)
+    s = summarize(result)
+    assert result.error is None and s["goal_reached"] and s["collisions"] == 0
+    assert s["min_clearance"] > 0.3
+    truth = [obstacle_states(sc, k * sc.controller.tau) for k in range(len(given))]
+    tracked = [(g, t) for g, t in zip(given, truth, strict=True) if len(g)]
+    assert len(tracked) > 50  # at least 10 s of tracking (5.6: seen within 10 m only)
+    assert not any(np.any(np.all(np.isclose(g[:, None, :], t[None]), axis=2))
+                   for g, t in tracked)
+    # Some avoidance was planned against a tracked pedestrian.
+    assert np.any(result.log["anchor_obstacle"] >= 0)
