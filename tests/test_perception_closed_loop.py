@@ -154,7 +154,7 @@ def test_perception_benchmark_writes_its_table(tmp_path):
     with open(tmp_path / "perception.csv") as f:
         rows = list(csv.DictReader(f))
     assert list(rows[0]) == ["beams", "pedestrians", "stage", "median_us", "p99_us", "runs",
-                             "tracked_fraction"]
+                             "tracked_fraction", "median_cpu_us"]
     assert {(r["beams"], r["pedestrians"], r["stage"]) for r in rows} == {
         ("1000", "10", "total"), ("1000", "10", "scan")}
     assert all(float(r["median_us"]) > 0 for r in rows)

@@ -8,8 +8,9 @@ horizon (N = 20). The world: a 16 m x 16 m room with a pillar, 10 pedestrians wa
 laser has 2 cm range noise and 2 % dropouts.
 
 Writes ``perception.csv`` (``beams, pedestrians, stage, median_us, p99_us, runs,
-tracked_fraction``: median fraction of the pedestrians within range - 1 m with a track
-within 0.4 m),
+tracked_fraction, median_cpu_us``: the fraction of the pedestrians within range - 1 m with
+a track within 0.4 m, and the median process CPU time, which a shared machine disturbs
+less than the wall-clock times),
 ``perception.md`` and ``perception.png`` (a scan of the last pass, and the time histogram).
 The run counts only if the tracker follows most pedestrians in range (median fraction
 >= 0.7 after the first 10 passes) and lines were found.
@@ -66,7 +67,7 @@ def time_passes(beams: int, pedestrians: int, steps: int, seed: int = 0, horizon
     rng = np.random.default_rng(seed)
     pos, vel = _pedestrians(pedestrians, rng)
     state = tracking.TrackerState.empty()
-    totals, scans, tracked = [], [], []
+    totals, scans, cpu_totals, cpu_scans, tracked = [], [], [], [], []
     steps_ahead = np.arange(horizon + 1)[:, None] * tau
     out = None
     for k in range(steps):
@@ -75,17 +76,19 @@ def time_passes(beams: int, pedestrians: int, steps: int, seed: int = 0, horizon
         circles = np.column_stack([pos, np.full(len(pos), 0.3)])
         robot_pred = p + steps_ahead * np.array([0.2, 0.0])
         robot_vel = np.tile([0.2, 0.0], (horizon + 1, 1))
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out, state = pipeline.perceive(params, state, pose, p, tau, ROOM, circles, rng)
         obs = out.obstacles
         centres = obs[:, None, :2] + steps_ahead[None] * obs[:, None, 2:4]
         social.social_half_planes(centres, obs[:, 2:4], robot_pred, robot_vel, obs[:, 4],
                                   obs[:, 4] + 0.6, ps)
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         laser.scan(spec, pose, ROOM, circles, rng)
-        t2 = time.perf_counter()
+        t2, c2 = time.perf_counter(), time.process_time()
         totals.append(t1 - t0)
         scans.append(t2 - t1)
+        cpu_totals.append(c1 - c0)
+        cpu_scans.append(c2 - c1)
         tracked.append(_tracked_fraction(out.obstacles, pos, pose, spec.range_max))
         pos, vel = _move(pos, vel, tau)
     warm = min(10, steps // 2)
@@ -94,8 +97,9 @@ def time_passes(beams: int, pedestrians: int, steps: int, seed: int = 0, horizon
     if np.nanmedian(tracked) < 0.7 or len(out.lines.l) == 0:
         raise RuntimeError(f"perception failed: median {np.nanmedian(tracked):.2f} of the "
                            "pedestrians in range tracked")
-    return np.array(totals[warm:]), np.array(scans[warm:]), out, circles, float(
-        np.nanmedian(tracked))
+    times = {"total": (np.array(totals[warm:]), np.array(cpu_totals[warm:])),
+             "scan": (np.array(scans[warm:]), np.array(cpu_scans[warm:]))}
+    return times, out, circles, float(np.nanmedian(tracked))
 
 
 def main(out_dir: Path, quick: bool = False) -> None:
@@ -104,26 +108,29 @@ def main(out_dir: Path, quick: bool = False) -> None:
     steps = 40 if quick else 600
     rows, last = [], None
     for beams, peds in cases:
-        totals, scans, out, circles, fraction = time_passes(beams, peds, steps)
+        times, out, circles, fraction = time_passes(beams, peds, steps)
         if (beams, peds) == (1000, 10):
             last = (out, circles)
-        for stage, t in (("total", totals), ("scan", scans)):
+        for stage, (wall, cpu) in times.items():
             rows.append({"beams": beams, "pedestrians": peds, "stage": stage,
-                         "median_us": round(float(np.median(t)) * 1e6, 1),
-                         "p99_us": round(float(np.percentile(t, 99)) * 1e6, 1),
-                         "runs": len(t), "tracked_fraction": round(fraction, 3)})
+                         "median_us": round(float(np.median(wall)) * 1e6, 1),
+                         "p99_us": round(float(np.percentile(wall, 99)) * 1e6, 1),
+                         "runs": len(wall), "tracked_fraction": round(fraction, 3),
+                         "median_cpu_us": round(float(np.median(cpu)) * 1e6, 1)})
     with open(out_dir / "perception.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    lines = ["| beams | pedestrians | stage | median [us] | p99 [us] | runs | tracked |",
-             "|---:|---:|---|---:|---:|---:|---:|"]
+    lines = ["| beams | pedestrians | stage | median [us] | p99 [us] | runs | tracked | "
+             "median CPU [us] |", "|---:|---:|---|---:|---:|---:|---:|---:|"]
     lines += [f"| {r['beams']} | {r['pedestrians']} | {r['stage']} | {r['median_us']} | "
-              f"{r['p99_us']} | {r['runs']} | {r['tracked_fraction']} |" for r in rows]
+              f"{r['p99_us']} | {r['runs']} | {r['tracked_fraction']} | "
+              f"{r['median_cpu_us']} |" for r in rows]
     (out_dir / "perception.md").write_text(
         "One perception pass (scan, segmentation, tracking, lines, social half-planes for "
         "N = 20); target: median < 2000 us for 1000 beams and 10 pedestrians. 'tracked': median "
-        "fraction of the pedestrians in range with a track within 0.4 m.\n\n"
+        "fraction of the pedestrians in range with a track within 0.4 m; CPU: process time "
+        "(less disturbed by other load than the wall-clock columns).\n\n"
         + "\n".join(lines) + "\n")
     if last is not None:
         from ..perception.plots import plot_scan

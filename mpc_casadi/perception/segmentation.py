@@ -170,14 +170,16 @@ def fit_vertices(points: np.ndarray, polylines: list[np.ndarray]) -> list[np.nda
     # Vertex k of a polyline with pieces j0..j1: the start of piece j0+k (and the end of
     # piece j0+k-1). Project each raw vertex on the piece before and the piece after it.
     n_pieces = np.array([len(idx) - 1 for idx in polylines])
-    first = np.concatenate([[0], np.cumsum(n_pieces)[:-1]])
     corner = points[np.concatenate(polylines)]
-    before = np.concatenate([f + np.arange(-1, n) for f, n in zip(first, n_pieces, strict=True)])
-    after = np.concatenate([f + np.arange(0, n + 1) for f, n in zip(first, n_pieces, strict=True)])
-    is_first = np.concatenate([np.arange(n + 1) == 0 for n in n_pieces])
-    is_last = np.concatenate([np.arange(n + 1) == n for n in n_pieces])
-    before = np.where(is_first, after, before)
-    after = np.where(is_last, before, after)
+    # Vertex v (of all polylines in a row) belongs to polyline q; the piece after it is
+    # v - q (pieces are numbered in a row too), the piece before it v - q - 1.
+    q = np.repeat(np.arange(len(polylines)), n_pieces + 1)
+    v = np.arange(len(q))
+    first_vertex = np.concatenate([[0], np.cumsum(n_pieces + 1)[:-1]])
+    is_first = v == first_vertex[q]
+    is_last = v == first_vertex[q] + n_pieces[q]
+    after = np.where(is_last, v - q - 1, v - q)
+    before = np.where(is_first, v - q, v - q - 1)
 
     def project(p, j):
         return mean[j] + np.einsum("ij,ij->i", p - mean[j], d[j])[:, None] * d[j]
@@ -240,6 +242,11 @@ def chain_segments(chains: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """All segments of the chains (s, 2, 2) and, for each, its chain index (s,)."""
     if not chains:
         return np.zeros((0, 2, 2)), np.zeros(0, dtype=int)
-    segs = [np.stack([c[:-1], c[1:]], axis=1) for c in chains]
-    which = [np.full(len(s), j) for j, s in enumerate(segs)]
-    return np.concatenate(segs), np.concatenate(which)
+    verts = np.concatenate(chains)
+    counts = np.array([len(c) for c in chains])
+    last = np.cumsum(counts) - 1  # a chain's last vertex starts no segment
+    start = np.ones(len(verts), dtype=bool)
+    start[last] = False
+    i = np.flatnonzero(start)
+    return np.stack([verts[i], verts[i + 1]], axis=1), np.repeat(np.arange(len(chains)),
+                                                                counts - 1)
