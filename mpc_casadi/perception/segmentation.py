@@ -122,37 +122,61 @@ def free_edges(clusters: Clusters, n_beams: int) -> np.ndarray:
 
 def polyline(points: np.ndarray, tolerance: float) -> np.ndarray:
     """Indices of the vertices of the iterative end-point fit of ``points`` (p, 2)."""
-    n = len(points)
-    if n <= 2:
-        return np.arange(n)
-    keep = np.zeros(n, dtype=bool)
-    keep[[0, n - 1]] = True
-    stack = [(0, n - 1)]
-    while stack:
-        a, b = stack.pop()
-        if b - a < 2:
-            continue
-        chord = points[b] - points[a]
-        rel = points[a + 1 : b] - points[a]
-        length = math.hypot(chord[0], chord[1])
-        if length > 1e-12:
-            dist = np.abs(chord[0] * rel[:, 1] - chord[1] * rel[:, 0]) / length
-        else:
-            dist = np.hypot(rel[:, 0], rel[:, 1])
-        k = int(np.argmax(dist))
-        if dist[k] > tolerance:
-            m = a + 1 + k
-            keep[m] = True
-            stack.extend(((a, m), (m, b)))
-    return np.flatnonzero(keep)
+    if len(points) <= 2:
+        return np.arange(len(points))
+    return polylines(points, np.array([[0, len(points)]]), tolerance)[0]
 
 
-def fit_vertices(points: np.ndarray, polylines: list[np.ndarray]) -> list[np.ndarray]:
+def polylines(points: np.ndarray, bounds: np.ndarray, tolerance: float) -> list[np.ndarray]:
+    """Iterative end-point fit of every run ``points[start:stop]`` in ``bounds`` (c, 2) (each
+    at least 2 points): a run is split at its return farthest from its chord while that is
+    farther than ``tolerance`` [m]. All runs are split level by level at once (a few NumPy
+    calls per level instead of per split). Returns the vertex indices (into ``points``) of
+    each run."""
+    bounds = np.asarray(bounds, dtype=int).reshape(-1, 2)
+    keep = np.zeros(len(points), dtype=bool)
+    keep[bounds[:, 0]] = keep[bounds[:, 1] - 1] = True
+    a, b = bounds[:, 0], bounds[:, 1] - 1  # intervals [a, b], ends kept
+    while True:
+        inner = b - a - 1
+        a, b, inner = a[inner > 0], b[inner > 0], inner[inner > 0]
+        if len(a) == 0:
+            break
+        offsets = np.concatenate([[0], np.cumsum(inner)[:-1]])
+        which = np.repeat(np.arange(len(a)), inner)
+        idx = a[which] + 1 + np.arange(int(inner.sum())) - offsets[which]
+        chord = (points[b] - points[a])[which]
+        length = np.hypot(chord[:, 0], chord[:, 1])
+        rel = points[idx] - points[a[which]]
+        dist = np.where(length > 1e-12,
+                        np.abs(chord[:, 0] * rel[:, 1] - chord[:, 1] * rel[:, 0])
+                        / np.maximum(length, 1e-12),
+                        np.hypot(rel[:, 0], rel[:, 1]))
+        worst = np.maximum.reduceat(dist, offsets)
+        # The first point of each interval at its maximum (argmax per interval).
+        at_max = np.flatnonzero(dist == worst[which])
+        first = at_max[np.r_[True, which[at_max[1:]] != which[at_max[:-1]]]]
+        split = worst[which[first]] > tolerance
+        m, ia = idx[first][split], which[first][split]
+        keep[m] = True
+        a, b = np.concatenate([a[ia], m]), np.concatenate([m, b[ia]])
+    kept = np.flatnonzero(keep)  # all inside the runs, in order
+    order = np.argsort(bounds[:, 0], kind="stable")
+    cuts = np.searchsorted(kept, bounds[order, 0])
+    pieces = np.split(kept, cuts[1:])
+    out: list[np.ndarray] = [np.zeros(0, dtype=int)] * len(bounds)
+    for j, piece in zip(order.tolist(), pieces, strict=True):
+        out[j] = piece
+    return out
+
+
+def fit_vertices(points: np.ndarray, polylines: list[np.ndarray], split: bool = True):
     """Refit polylines on ``points`` (p, 2): each polyline is an index array of its vertices
     (at least 2). Each piece ``points[idx[k]:idx[k+1]+1]`` becomes its total-least-squares
     line; interior vertices go where consecutive lines meet, the ends are projected on their
     lines. Using every return, not just the two at the ends, keeps noise out of a line's
-    direction. All pieces of all polylines are fitted at once; returns the vertex arrays."""
+    direction. All pieces of all polylines are fitted at once; returns the vertex arrays
+    (``split=False``: all vertices in a row, each one's polyline, and first/last flags)."""
     if not polylines:
         return []
     a = np.concatenate([idx[:-1] for idx in polylines])
@@ -195,7 +219,8 @@ def fit_vertices(points: np.ndarray, polylines: list[np.ndarray]) -> list[np.nda
     # it is a short, noisy piece, and the projections stay.
     use = (np.abs(cross) > 0.035) & (np.linalg.norm(meet - corner, axis=1) < 0.3)
     verts = np.where(use[:, None], meet, verts)
-    return np.split(verts, np.cumsum(n_pieces + 1)[:-1])
+    return np.split(verts, np.cumsum(n_pieces + 1)[:-1]) if split else (verts, q, is_first,
+                                                                        is_last)
 
 
 def convex_chains(vertices: np.ndarray, concave_tolerance_deg: float = 5.0) -> list[np.ndarray]:
@@ -222,20 +247,26 @@ def cluster_chains(clusters: Clusters, params: SegmentationParams,
     cluster it came from.
     """
     tolerance = max(params.line_tolerance, 4.0 * params.noise_std)
-    indices = range(len(clusters)) if which is None else which
-    owners, polylines = [], []
-    for i in indices:
-        start, stop = clusters.bounds[int(i)]
-        if stop - start >= 2:
-            polylines.append(start + polyline(clusters.points[start:stop], tolerance))
-            owners.append(int(i))
-    chains, owner = [], []
-    for i, verts in zip(owners, fit_vertices(clusters.points, polylines), strict=True):
-        for chain in convex_chains(verts, params.concave_tolerance_deg):
-            if len(chain) >= 2:
-                chains.append(chain)
-                owner.append(i)
-    return chains, np.asarray(owner, dtype=int)
+    idx = np.arange(len(clusters)) if which is None else np.asarray(which, dtype=int)
+    if len(idx):
+        idx = idx[np.diff(clusters.bounds[idx], axis=1)[:, 0] >= 2]
+    if len(idx) == 0:
+        return [], np.zeros(0, dtype=int)
+    runs = polylines(clusters.points, clusters.bounds[idx], tolerance)
+    verts, q, is_first, is_last = fit_vertices(clusters.points, runs, split=False)
+    # Concave vertices (left turns, seen counter-clockwise around the sensor) cut chains,
+    # as convex_chains does for one polyline.
+    inner = np.flatnonzero(~is_first & ~is_last)
+    e1, e2 = verts[inner] - verts[inner - 1], verts[inner + 1] - verts[inner]
+    cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    norms = np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1)
+    concave = np.zeros(len(verts), dtype=bool)
+    concave[inner] = cross > math.sin(math.radians(params.concave_tolerance_deg)) * norms
+    starts = np.flatnonzero(is_first | concave)
+    stops = np.flatnonzero(is_last | concave)
+    ends = stops[np.searchsorted(stops, starts, side="right")]
+    chains = [verts[s : e + 1] for s, e in zip(starts.tolist(), ends.tolist(), strict=True)]
+    return chains, idx[q[starts]]
 
 
 def chain_segments(chains: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
