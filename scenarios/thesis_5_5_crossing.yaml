@@ -18,6 +18,7 @@ controller:
   acceleration_constraints: true
   max_obstacle_constraints: 3
 avoidance:
+  anchor_points: true
   position_constraints: plain
   safety_distance: 0.3
 reference:

@@ -1,7 +1,6 @@
 """Anchor points in the closed loop: the log, the plots, the benchmark, thesis 5.5-5.7."""
 
 import csv
-import dataclasses
 
 import numpy as np
 import pytest
@@ -101,7 +100,8 @@ def test_anchor_points_keep_the_safety_distance_and_return(thesis, name, method)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["thesis_5_5_crossing", "thesis_5_6_fast_crossing"])
+@pytest.mark.parametrize("name", ["thesis_5_5_crossing", "thesis_5_6_fast_crossing",
+                                  "thesis_5_7_three", "thesis_5_7_opposite"])
 def test_where_the_reference_collides_the_generator_avoids(thesis, name):
     _, without = _run(thesis, name, "none")
     assert without["collisions"] > 0  # the reference itself runs into the pedestrian
@@ -110,14 +110,9 @@ def test_where_the_reference_collides_the_generator_avoids(thesis, name):
 
 
 @pytest.mark.slow
-def test_one_avoidance_merges_into_another_with_a_slower_reference(thesis):
-    # Not the thesis's numbers: 5.7-three with the reference at 0.32 m/s, where the second
-    # pedestrian would hit the robot on its reference and the third's avoidance merges
-    # into the second's, as in thesis Fig. 5.41-5.42.
-    name, speed, duration = bench.SLOW_5_7
-    _, without = _run(thesis, name, "none", speed, duration)
-    assert without["collisions"] > 0
-    res, s = _run(thesis, name, "anchor", speed, duration)
+def test_one_avoidance_merges_into_another(thesis):
+    # 5.7-three: the third pedestrian's avoidance merges into the second's (Fig. 5.41-5.42).
+    res, s = _run(thesis, "thesis_5_7_three", "anchor")
     assert s["collisions"] == 0 and s["min_clearance"] >= 0.3
     assert s["goal_reached"] and bench.final_path_error(res) < 0.1
     avoided = res.log["anchor_obstacle"]
@@ -127,4 +122,3 @@ def test_one_avoidance_merges_into_another_with_a_slower_reference(thesis):
     k = both[0]
     third = int(np.flatnonzero(avoided[k] == 2)[0])
     assert np.allclose(res.log["anchor_reference_point"][k, third], res.log["p"][k])
-    assert dataclasses.asdict(res.scenario)["reference"]["speed"] == speed

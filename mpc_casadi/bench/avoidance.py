@@ -7,8 +7,6 @@ Every thesis scenario (5.5, 5.6, 5.7 three and opposite) runs in closed loop wit
 * ``anchor``: anchor points alone (``position_constraints: none``);
 * ``none``: neither, for reference.
 
-plus one variant that is not the thesis's (``SLOW_5_7``).
-
 Writes ``avoidance.csv`` (SPEC columns, plus ``final_path_error``, the distance of P to the
 original path at the end, ``avoided``, the obstacles the generator ever avoided, and the
 generator's time per step), ``avoidance.md`` and, per scenario, the avoidance snapshots and
@@ -31,12 +29,6 @@ from ..summary import obstacle_distances, summarize
 
 SCENARIOS = ("thesis_5_5_crossing", "thesis_5_6_fast_crossing", "thesis_5_7_three",
              "thesis_5_7_opposite")
-
-#: Not a thesis scenario: 5.7-three with the reference at 0.32 m/s (duration 110 s). With
-#: the SPEC's reconstruction (0.36 m/s) no pedestrian of 5.7 meets the reference in time;
-#: at 0.32 m/s the second one would hit the robot on its reference, and the third's
-#: avoidance, planned from the robot, merges into the second's (thesis Fig. 5.41-5.42).
-SLOW_5_7 = ("thesis_5_7_three", 0.32, 110.0)
 
 #: method -> (avoidance.anchor_points, avoidance.position_constraints)
 METHODS = {
@@ -159,9 +151,6 @@ def main(out_dir: Path, quick: bool = False) -> None:
     names = SCENARIOS[:1] if quick else SCENARIOS
     methods = ("position_constraints", "anchor") if quick else tuple(METHODS)
     cases = [(name, name, None, 20.0 if quick else None) for name in names]
-    if not quick:
-        name, speed, duration = SLOW_5_7
-        cases.append((name, f"{name}@{speed:g}mps", speed, duration))
     rows = []
     for name, label, speed, duration in cases:
         base = load_scenario(scenario_dir() / f"{name}.yaml")
