@@ -93,7 +93,8 @@ def test_social_constraints_use_algorithm_1_margins():
 
 
 def test_social_laser_run_keeps_out_of_personal_space_better_than_plain(thesis):
-    base = _with(thesis("thesis_5_5_crossing"), sensor={"mode": "laser"})
+    base = _with(thesis("thesis_5_5_crossing"), sensor={"mode": "laser"},
+                 avoidance={"anchor_points": False})
     plain = summarize(run(base))
     soc = summarize(run(_with(base, avoidance={"position_constraints": "social"})))
     assert plain["collisions"] == 0 and soc["collisions"] == 0

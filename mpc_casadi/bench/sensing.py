@@ -34,6 +34,8 @@ def _methods() -> list[tuple[str, dict]]:
     methods = [("plain", {"position_constraints": "plain"}),
                ("social", {"position_constraints": "social"})]
     if "anchor_points" in {f.name for f in dataclasses.fields(AvoidanceConfig)}:
+        for _, avoidance in methods:  # the scenario's own setting must not leak in
+            avoidance["anchor_points"] = False
         methods.append(("anchor+plain", {"position_constraints": "plain", "anchor_points": True}))
     return methods
 
