@@ -73,8 +73,9 @@ def perceive(params: PerceptionParams, state: tracking.TrackerState, pose, posit
     moving = state.moving(params.tracker)
     det_moving = np.zeros(len(det), dtype=bool)
     det_moving[track_of >= 0] = moving[track_of[track_of >= 0]]
-    dynamic_clusters = det_cluster[det_moving]
-    static = np.setdiff1d(np.arange(len(clusters)), dynamic_clusters)
+    is_static = np.ones(len(clusters), dtype=bool)
+    is_static[det_cluster[det_moving]] = False
+    static = np.flatnonzero(is_static)
     chains, _ = segmentation.cluster_chains(clusters, seg_params, static)
     segs, chain_of = segmentation.chain_segments(chains)
     chosen = lines.select_lines(lines.chain_lines(segs, chain_of, position), params.n_lines)

@@ -192,7 +192,9 @@ def update(state: TrackerState, detections: np.ndarray, dt: float,
         hits[rows] += 1
         unseen[rows] = 0.0
 
-    new = np.setdiff1d(np.arange(m), claimed)
+    unclaimed = np.ones(m, dtype=bool)
+    unclaimed[claimed] = False
+    new = np.flatnonzero(unclaimed)
     alive = unseen <= params.max_age
     index_of_old = np.cumsum(alive) - 1
     track_of = np.empty(m, dtype=int)
