@@ -141,17 +141,47 @@ class Controller:
         return bool(np.all(r.slack >= -CHECK_TOL) and np.all(r.slack <= 1 + CHECK_TOL))
 
     def _limit(self, u: np.ndarray, u_last: np.ndarray, theta: float) -> np.ndarray:
-        """Clip to the acceleration box, then scale towards zero into the wheel limits.
-
-        Scaling keeps the wheel limits exact (hardware first); the wheel-speed set is
-        symmetric about zero, so scaling never leaves it.
-        """
+        """The point closest to u that meets both the wheel limits at heading theta and the
+        acceleration box around u_last; if no point meets both (the heading changed under
+        a fast u_last), u is scaled towards zero into the wheel limits alone (hardware first;
+        the wheel set is symmetric about zero, so scaling never leaves it)."""
         st = self.settings
         u = np.where(np.isfinite(u), u, u_last)
-        u = np.clip(u, u_last - st.du_max, u_last + st.du_max)
-        w = np.abs(wheel_matrix(theta, st.epsilon, st.wheel_radius, st.wheel_distance) @ u)
+        a = wheel_matrix(theta, st.epsilon, st.wheel_radius, st.wheel_distance)
+        eye = np.eye(2)
+        rows = np.vstack([a, -a, eye, -eye])
+        rhs = np.concatenate([np.full(2, st.omega_max), np.full(2, -st.omega_min),
+                              u_last + st.du_max, st.du_max - u_last])
+        closest = project_onto_polygon(u, rows, rhs)
+        if closest is not None:
+            return closest
+        worst = float(np.max(np.abs(a @ u)))
         bound = min(st.omega_max, -st.omega_min)
-        worst = float(np.max(w))
-        if worst > bound:
-            u = u * (bound / worst)
-        return u
+        return u * (bound / worst) if worst > bound else u
+
+
+def project_onto_polygon(point: np.ndarray, rows: np.ndarray, rhs: np.ndarray,
+                         tol: float = 1e-12) -> np.ndarray | None:
+    """Euclidean projection of a 2-D point onto {x : rows @ x <= rhs}, or None if empty.
+
+    In 2-D the projection is the point itself, the foot on one edge line, or a vertex
+    (two lines meeting): every candidate is tried and the closest feasible one kept.
+    """
+    scale = np.linalg.norm(rows, axis=1)
+    rows, rhs = rows / scale[:, None], rhs / scale
+
+    def feasible(x):
+        return np.all(rows @ x <= rhs + tol * (1 + np.abs(rhs)))
+
+    if feasible(point):
+        return point
+    candidates = [point - (rows[i] @ point - rhs[i]) * rows[i] for i in range(len(rows))]
+    for i in range(len(rows)):
+        for j in range(i + 1, len(rows)):
+            m = rows[[i, j]]
+            if abs(np.linalg.det(m)) > 1e-12:
+                candidates.append(np.linalg.solve(m, rhs[[i, j]]))
+    ok = [c for c in candidates if feasible(c)]
+    if not ok:
+        return None
+    return min(ok, key=lambda c: float(np.sum((c - point) ** 2)))

@@ -255,13 +255,17 @@ class OptiMpc:
         if m:
             opti.subject_to(opti.bounded(0, S, 1))
 
-        options = {"print_time": False}
+        # A failure is reported through stats (success); the controller then falls back.
+        # With error_on_fail, CasADi would also print the whole problem to stdout.
+        options = {"print_time": False, "error_on_fail": False}
         if structure.solver == "ipopt":
             options.update({"ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-9})
         elif structure.solver == "osqp":
             options.update(
-                {"osqp.eps_abs": 1e-9, "osqp.eps_rel": 1e-9, "osqp.max_iter": 20000,
-                 "osqp.polish": True, "osqp.verbose": False}
+                # s_p = 1e9 makes the QP badly scaled: OSQP needs many iterations (seen
+                # here: > 20000 on some random problems) unless rho adapts often.
+                {"osqp.eps_abs": 1e-9, "osqp.eps_rel": 1e-9, "osqp.max_iter": 200000,
+                 "osqp.adaptive_rho_interval": 25, "osqp.polish": True, "osqp.verbose": False}
             )
         options.update(solver_options or {})
         opti.solver(structure.solver, options)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -14,7 +15,10 @@ SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 settings.register_profile(
     "default", deadline=None, suppress_health_check=[HealthCheck.too_slow], max_examples=40
 )
-settings.load_profile("default")
+# CI replays the same examples every run: a landing never hinges on a lucky draw, while
+# local runs keep exploring new ones (and hypothesis's database replays past failures).
+settings.register_profile("ci", parent=settings.get_profile("default"), derandomize=True)
+settings.load_profile("ci" if os.environ.get("CI") else "default")
 
 
 @pytest.fixture

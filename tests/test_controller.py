@@ -36,6 +36,10 @@ obstacle_rows = st.lists(
 @given(obstacle_rows, st.floats(-np.pi, np.pi), st.floats(-0.3, 0.3), st.floats(-0.3, 0.3))
 def test_any_obstacles_give_a_limited_command(rows, theta, ux, uy):
     pose = np.array([0.0, 0.0, theta])
+    # A last input the wheels could have produced at this heading.
+    st_ = CTRL.settings
+    w = np.abs(wheel_matrix(theta, st_.epsilon, st_.wheel_radius, st_.wheel_distance) @ [ux, uy])
+    ux, uy = np.array([ux, uy]) * min(1.0, st_.omega_max / max(w.max(), 1e-12))
     state = ControllerState(np.tile([ux, uy], (10, 1)), np.array([ux, uy]))
     ref = np.tile([2.0, 0.0], (11, 1))
     out, new = CTRL.step(state, pose, point_position(pose, 0.2), ref, np.array(rows),
@@ -95,3 +99,22 @@ def test_failures_fall_back_then_brake_within_the_acceleration_limit():
     np.testing.assert_allclose(speeds[:3], 0.4)  # the shifted plan
     np.testing.assert_allclose(speeds[3:7], [0.3, 0.2, 0.1, 0.0], atol=1e-12)  # du_max steps
     assert state.failures == 10
+
+
+@given(st.floats(-np.pi, np.pi), st.floats(-0.6, 0.6), st.floats(-0.6, 0.6),
+       st.floats(-3, 3), st.floats(-3, 3))
+def test_the_limit_is_the_closest_admissible_command(theta, ux, uy, wx, wy):
+    u_last, wanted = np.array([ux, uy]), np.array([wx, wy])
+    st_ = CTRL.settings
+    u = CTRL._limit(wanted, u_last, theta)
+    a = wheel_matrix(theta, st_.epsilon, st_.wheel_radius, st_.wheel_distance)
+    bound = min(st_.omega_max, -st_.omega_min)
+    assert np.all(np.abs(a @ u) <= bound * (1 + 1e-9))  # the wheels always hold
+    # Brute force over a fine grid of the acceleration box: nothing admissible is closer.
+    g = np.linspace(-st_.du_max, st_.du_max, 81)
+    grid = u_last + np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+    ok = grid[np.all(np.abs(grid @ a.T) <= bound, axis=1)]
+    if len(ok):
+        assert np.all(np.abs(u - u_last) <= st_.du_max + 1e-9)
+        best = np.min(np.linalg.norm(ok - wanted, axis=1))
+        assert np.linalg.norm(u - wanted) <= best + 1e-9
