@@ -36,6 +36,8 @@ def _parser() -> argparse.ArgumentParser:
                      help="folder of generated solvers (default: $MPC_CASADI_CODEGEN_CACHE "
                           "or the cache folder)")
     run.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    run.add_argument("--animate", action="store_true",
+                     help="also write the run as an animation (animation.gif)")
 
     cg = sub.add_parser("codegen", help="generate and compile the MPC step to C, with a "
                                         "standalone real-time driver")
@@ -85,6 +87,10 @@ def cmd_run(args) -> int:
     finally:
         bar.close()
     summary = write_run(result, out, plots=not args.no_plots)
+    if args.animate and result.steps:
+        from .plots_avoidance import animate_run
+
+        animate_run(result, out / "animation.gif")
     print(f"{scenario.name}: {summary['steps']} steps, goal reached: {summary['goal_reached']}, "
           f"collisions: {summary['collisions']}, loop time median "
           f"{summary['loop_time_ms']['median']:.3f} ms")

@@ -21,11 +21,14 @@ from pathlib import Path
 
 import numpy as np
 
+from .anchor.loop import AnchorLoop
 from .backends import MpcBackend, make_backend, stderr_line
 from .config import Scenario
 from .controller import Controller, ControllerState, Outcome
 from .model import point_position, rk4_unicycle, wheels_to_unicycle
 from .mpc import MpcSettings, MpcStructure
+from .perception import sensing
+from .perception.tracking import TrackerState
 from .reference import TimedPath
 from .terminal import terminal_scalar
 
@@ -42,7 +45,8 @@ def build_controller(scenario: Scenario, backend: MpcBackend | None = None,
         backend = make_backend(structure, c.backend, cache_dir, notify)
     return Controller(
         structure, settings, robot.radius, scenario.avoidance.safety_distance,
-        c.fallback_steps, scenario.avoidance.position_constraints != "none", backend)
+        c.fallback_steps, scenario.avoidance.position_constraints != "none", backend,
+        personal_space=sensing.personal_space_from_scenario(scenario))
 
 
 def obstacle_states(scenario: Scenario, t: float) -> np.ndarray:
@@ -80,9 +84,13 @@ class RunLog:
     outcome: list = field(default_factory=list)
     loop_time: list = field(default_factory=list)
     goal_index: list = field(default_factory=list)
+    anchor: dict[str, list] = field(default_factory=dict)
+    """Anchor-point generator records (``avoidance.anchor_points``), as ``anchor_<key>``."""
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {k: np.asarray(v) for k, v in self.__dict__.items()}
+        out = {k: np.asarray(v) for k, v in self.__dict__.items() if k != "anchor"}
+        out.update({f"anchor_{k}": np.asarray(v) for k, v in self.anchor.items()})
+        return out
 
 
 @dataclass
@@ -95,6 +103,8 @@ class RunResult:
     time_to_goal: float | None
     error: str | None = None
     notes: list[str] = field(default_factory=list)
+    perception: dict = field(default_factory=dict)
+    """``sensor.mode: laser``: perception passes kept for plots (perception.sensing)."""
 
     @property
     def steps(self) -> int:
@@ -135,6 +145,10 @@ def run(scenario: Scenario, controller: Controller | None = None,
     pose = np.array(rob.start, dtype=float)
     goal_index, time_to_goal, error = 0, None, None
     w_max, w_min = rob.v_max / rob.wheel_radius, rob.v_min / rob.wheel_radius
+    anchor = _anchor_loop(scenario, path, steps) if not goal_mode else None
+    perception = sensing.params_from_scenario(scenario)  # None: ground truth
+    tracker = TrackerState.empty()  # run state of the laser's tracker
+    snapshots: dict = {}
 
     try:
         for k in range(steps):
@@ -142,8 +156,15 @@ def run(scenario: Scenario, controller: Controller | None = None,
             p = point_position(pose, rob.epsilon)
             true_obs = obstacle_states(scenario, t)
             visible = np.linalg.norm(true_obs[:, :2] - pose[:2], axis=1) <= scenario.sensor.range
-            seen = true_obs[visible].copy()
-            if scenario.sensor.noise_std > 0 and len(seen):
+            seen, seen_index, walls = true_obs[visible].copy(), np.flatnonzero(visible), segments
+            if perception is not None:  # laser: tracked objects and perceived lines
+                sensed, tracker = sensing.sense(perception, tracker, pose, p, tau, segments,
+                                                true_obs, rng)
+                seen, walls = sensed.obstacles, sensed.segments
+                seen_index = sensing.label_tracks(seen, true_obs)  # for the log only
+                snapshots = sensing.keep_snapshots(snapshots, t, sensed, pose, true_obs,
+                                                   segments, rob.radius)
+            elif scenario.sensor.noise_std > 0 and len(seen):
                 seen[:, :2] += rng.normal(0.0, scenario.sensor.noise_std, (len(seen), 2))
 
             if goal_mode:
@@ -155,12 +176,13 @@ def run(scenario: Scenario, controller: Controller | None = None,
                 window = path.window(t, n, tau)
                 done = t >= path.duration and np.linalg.norm(p - path.waypoints[-1]) <= (
                     scenario.reference.goal_tolerance)
-            if done:
+            if done:  # this step is still computed and logged: the log ends at the goal
                 time_to_goal = t
-                break
 
             start = time.perf_counter()
-            out, state = ctrl.step(state, pose, p, window, seen, segments)
+            if anchor is not None:  # part of the loop: its time counts in loop_time
+                window, anchor, record = anchor.step(p, seen, seen_index, segments)
+            out, state = ctrl.step(state, pose, p, window, seen, walls)
             loop_time = time.perf_counter() - start
 
             # The plant: wheel speeds saturated at the motors, unicycle integrated finely.
@@ -169,12 +191,17 @@ def run(scenario: Scenario, controller: Controller | None = None,
                                           rob.wheel_distance)
             log_step(log, t, pose, p, path.at(t) if not goal_mode else window[0], window, out,
                      wheels, true_obs, visible, loop_time, goal_index)
+            if anchor is not None:
+                _log_anchor(log, record)
+            if done:
+                break
             pose = rk4_unicycle(pose, v, omega, tau, sim.substeps)
             if progress is not None:
                 progress(k + 1, steps)
     except Exception as err:  # keep the log: the caller writes it with the error
         error = f"{type(err).__name__}: {err}"
-    return RunResult(scenario, log.arrays(), time_to_goal is not None, time_to_goal, error)
+    return RunResult(scenario, log.arrays(), time_to_goal is not None, time_to_goal, error,
+                     perception=snapshots)
 
 
 def log_step(log: RunLog, t, pose, p, ref, window, out, wheels, true_obs, visible,
@@ -200,3 +227,20 @@ def log_step(log: RunLog, t, pose, p, ref, window, out, wheels, true_obs, visibl
     log.outcome.append(int(out.outcome))
     log.loop_time.append(loop_time)
     log.goal_index.append(goal_index)
+
+
+# Anchor points (thesis Chapter 4): T_ref is run state; the MPC tracks T_new. ---------
+
+def _anchor_loop(scenario: Scenario, path: TimedPath, steps: int) -> AnchorLoop | None:
+    if not scenario.avoidance.anchor_points:
+        return None
+    tau = scenario.controller.tau
+    # The whole reference (Assumption 1: T_ref reaches the final position), then its end.
+    count = max(steps, int(np.ceil(path.duration / tau))) + scenario.controller.horizon + 1
+    samples = path.at(tau * np.arange(count))
+    return AnchorLoop.from_scenario(scenario, samples)
+
+
+def _log_anchor(log: RunLog, record: dict[str, np.ndarray]) -> None:
+    for key, value in record.items():
+        log.anchor.setdefault(key, []).append(value)

@@ -5,4 +5,9 @@ Each kind is a module with ``main(out_dir: Path, quick: bool = False) -> None`` 
 """
 
 #: Benchmark kind -> module implementing it.
-BENCHMARKS: dict[str, str] = {"horizon": "mpc_casadi.bench.horizon"}
+BENCHMARKS: dict[str, str] = {
+    "avoidance": "mpc_casadi.bench.avoidance",
+    "horizon": "mpc_casadi.bench.horizon",
+    "perception": "mpc_casadi.bench.perception",
+    "sensing": "mpc_casadi.bench.sensing",
+}
