@@ -178,7 +178,8 @@ def run_benchmark(out_dir: Path, horizons=HORIZONS, steps=STEPS, quick=False,
             rows.append(_row("c-driver", solver, layout, n, times[ok], int((~ok).sum()), worst))
             log(f"  {rows[-2]}\n  {rows[-1]}")
         for solver, layout, factory in _in_process(structure, quick):
-            rows.append(_row("opti" if layout == "opti" else "in-process", solver, layout, n,
+            # in-process CasADi: the Opti form, or the low-level qpsol form (layout column)
+            rows.append(_row("opti", solver, layout, n,
                              *time_backend(factory(), calls, reference)))
             log(f"  {rows[-1]}")
         rows.extend(_peers(n, calls, reference, log))
@@ -255,14 +256,14 @@ def _plot(rows, keys, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(9, 6))
     # colour per solver, line style per backend: 15 series stay apart
     solvers = list(dict.fromkeys(k[1] for k in keys))
-    styles = {"compiled": "-", "c-driver": "--", "opti": ":", "in-process": "-.",
-              "do-mpc": (0, (5, 1, 1, 1))}
+    styles = {"compiled": "-", "c-driver": "--", "opti": ":", "do-mpc": (0, (5, 1, 1, 1))}
     for key in keys:
         pts = sorted((r.N, r.median_us) for r in rows
                      if (r.backend, r.solver, r.layout) == key and np.isfinite(r.median_us))
         if pts:
             ns, ts = zip(*pts, strict=True)
-            ax.plot(ns, ts, marker="o", ms=4, linestyle=styles.get(key[0], "-"),
+            style = "-." if key[0] == "opti" and key[2] != "opti" else styles.get(key[0], "-")
+            ax.plot(ns, ts, marker="o", ms=4, linestyle=style,
                     color=f"C{solvers.index(key[1])}", label=" / ".join(key))
     ax.set_xscale("log")
     ax.set_yscale("log")
