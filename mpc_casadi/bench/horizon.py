@@ -35,7 +35,10 @@ COLUMNS = ("backend", "solver", "layout", "N", "median_us", "p99_us", "steps", "
 
 
 def bench_scenario(horizon: int, steps: int) -> Scenario:
-    """Corridor along x with walls at y = +-1.6 and pedestrians coming the other way."""
+    """Corridor along x with walls at y = +-1.6 and pedestrians coming the other way.
+
+    A third line (a railing at y = 2.5) fills the third slot whenever no pedestrian is
+    in sensor range, so every step has 3 half-plane constraints."""
     walkers = [{"position": [8.0 + 9.0 * i, 0.5 if i % 2 else -0.5], "velocity": [-0.4, 0.0],
                 "radius": 0.3} for i in range(12)]
     return scenario_from_dict({
@@ -46,7 +49,8 @@ def bench_scenario(horizon: int, steps: int) -> Scenario:
         "reference": {"waypoints": [[0.0, 0.0], [0.36 * steps * 0.2 + 20.0, 0.0]],
                       "speed": 0.36},
         "obstacles": walkers,
-        "map": {"segments": [[[-5.0, 1.6], [200.0, 1.6]], [[-5.0, -1.6], [200.0, -1.6]]]},
+        "map": {"segments": [[[-5.0, 1.6], [200.0, 1.6]], [[-5.0, -1.6], [200.0, -1.6]],
+                             [[-5.0, 2.5], [200.0, 2.5]]]},
     }, "bench horizon")
 
 
