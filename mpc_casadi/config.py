@@ -18,6 +18,7 @@ from pydantic import ConfigDict, Field, ValidationError
 from pydantic.dataclasses import dataclass
 
 from .errors import UserError
+from .velocity import UnsupportedSolverError, check_solver
 
 _STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
@@ -26,11 +27,11 @@ NonNegative = Annotated[float, Field(ge=0)]
 Point = tuple[float, float]
 Segment = tuple[Point, Point]
 
-VelocityConstraints = Literal["linear", "quadratic", "both", "none"]
+VelocityConstraints = Literal["linear", "quadratic", "both", "polygon", "none"]
 PositionConstraints = Literal["none", "plain"]
 SensorMode = Literal["ground_truth"]
 Backend = Literal["opti"]
-Solver = Literal["daqp", "osqp", "ipopt"]
+Solver = Literal["daqp", "osqp", "ipopt", "sqpmethod", "superscs"]
 ReferenceMode = Literal["track", "goals"]
 
 
@@ -80,17 +81,28 @@ class ControllerConfig:
     """Penalise u - u_ref (u_ref: the reference's own velocity) instead of u (Eq. 3.29):
     no steady lag behind a moving reference. Identical to Eq. 3.29 for a fixed goal."""
     velocity_constraints: VelocityConstraints = "linear"
-    """``linear``: wheel speeds (Eq. 3.50-3.58); ``quadratic``: ||u|| <= v_max (Eq. 3.45)."""
+    """``linear``: wheel speeds (Eq. 3.50-3.58); ``quadratic``: ||u|| <= v_max (Eq. 3.45),
+    needs ``ipopt``, ``sqpmethod`` or ``superscs``; ``both``: the two together; ``polygon``:
+    ||u|| <= v_max replaced by the inscribed regular ``polygon_sides``-gon (linear)."""
+    polygon_sides: Annotated[int, Field(ge=3, le=256)] = 16
+    """m of the ``polygon`` velocity constraints; top speed lost is at most 1 - cos(pi/m)."""
     acceleration_constraints: bool = True
     """Bound |u(k+i) - u(k+i-1)| <= a_max*tau per component, u(k-1) the last applied input."""
     max_obstacle_constraints: Annotated[int, Field(ge=0, le=64)] = 3
     """Fixed number of half-plane constraint slots (moving obstacles plus walls)."""
     solver: Solver = "daqp"
-    """CasADi solver plugin: ``daqp``/``osqp`` (QP) or ``ipopt`` (NLP)."""
+    """CasADi solver plugin: ``daqp``/``osqp`` (QP), ``superscs`` (second-order cones),
+    ``ipopt`` or ``sqpmethod`` (NLP; sqpmethod solves its QPs with DAQP)."""
     backend: Backend = "opti"
     """``opti``: solved in-process by casadi.Opti."""
     fallback_steps: Annotated[int, Field(ge=0)] = 5
     """How many consecutive failed solves reuse the previous plan before braking."""
+
+    def __post_init__(self) -> None:
+        try:
+            check_solver(self.velocity_constraints, self.solver)
+        except UnsupportedSolverError as err:
+            raise ValueError(str(err)) from None
 
 
 @dataclass(config=_STRICT)

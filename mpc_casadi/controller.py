@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import constraints
+from . import constraints, velocity
 from .model import point_to_wheels, predict_headings, wheel_matrix
 from .mpc import MpcSettings, MpcStructure, OptiMpc, StepData, StepResult
 
@@ -132,6 +132,11 @@ class Controller:
                 return False
         if s.quadratic_velocity and np.any(np.linalg.norm(r.u, axis=1) > st.v_max * (1 + 1e-5)):
             return False
+        if s.polygon_velocity:
+            normals = velocity.polygon_normals(s.polygon_sides)
+            if np.any(r.u @ normals.T > st.v_max * velocity.polygon_offset(s.polygon_sides)
+                      + CHECK_TOL):
+                return False
         if s.acceleration_constraints:
             du = np.diff(np.vstack([data.u_last, r.u]), axis=0)
             if np.any(np.abs(du) > st.du_max + CHECK_TOL):

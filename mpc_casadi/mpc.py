@@ -23,10 +23,17 @@ from dataclasses import dataclass, fields
 import casadi as ca
 import numpy as np
 
+from . import velocity
 from .config import ControllerConfig, RobotConfig, Solver, VelocityConstraints
+from .velocity import QP_SOLVERS  # noqa: F401  (re-exported: conic plugins for QPs)
 
-#: Plugins that solve the problem as a QP (``Opti('conic')``); the rest are NLP solvers.
-QP_SOLVERS = ("daqp", "osqp", "qrqp", "hpipm")
+#: sqpmethod over DAQP: both generate C code. Exact Hessian: the quadratic constraint's
+#: curvature enters with a non-negative multiplier, so every QP stays strictly convex.
+SQP_OPTIONS = {
+    "qpsol": "daqp", "qpsol_options": {"error_on_fail": False},
+    "print_header": False, "print_iteration": False, "print_status": False,
+    "tol_pr": 1e-9, "tol_du": 1e-9, "max_iter": 50, "error_on_fail": False,
+}
 
 
 @dataclass(frozen=True)
@@ -43,6 +50,8 @@ class MpcStructure:
     """Number of half-plane constraint slots; unused slots are inactive, not removed."""
     solver: Solver = "daqp"
     """CasADi plugin name."""
+    polygon_sides: int = 16
+    """m of the inscribed m-gon replacing ||u|| <= v_max (``polygon`` velocity constraints)."""
 
     @classmethod
     def from_config(cls, controller: ControllerConfig) -> MpcStructure:
@@ -52,6 +61,7 @@ class MpcStructure:
             acceleration_constraints=controller.acceleration_constraints,
             n_slots=controller.max_obstacle_constraints,
             solver=controller.solver,
+            polygon_sides=controller.polygon_sides,
         )
 
     @property
@@ -61,6 +71,10 @@ class MpcStructure:
     @property
     def quadratic_velocity(self) -> bool:
         return self.velocity_constraints in ("quadratic", "both")
+
+    @property
+    def polygon_velocity(self) -> bool:
+        return self.velocity_constraints == "polygon"
 
 
 @dataclass(frozen=True)
@@ -216,14 +230,21 @@ class OptiMpc:
     def __init__(self, structure: MpcStructure, solver_options: dict | None = None):
         self.structure = structure
         n, m = structure.horizon, structure.n_slots
-        is_qp = structure.solver in QP_SOLVERS and not structure.quadratic_velocity
-        opti = ca.Opti("conic") if is_qp else ca.Opti()
+        velocity.check_solver(structure.velocity_constraints, structure.solver)
+        velocity.check_available(structure.solver)
+        conic = velocity.is_conic(structure.solver)  # QP, or SOC when quadratic
+        opti = ca.Opti("conic") if conic else ca.Opti()
         self.opti = opti
         self.p = opti.parameter(parameter_size(structure))
         self.X = opti.variable(2, n + 1)
         self.U = opti.variable(2, n)
-        self.S = opti.variable(m) if m else ca.MX(0, 1)
         P = _unpack_symbolic(structure, self.p)
+        if m and structure.solver in velocity.SOC_SOLVERS:
+            # A first-order conic solver fails on weights like s_p = 1e9: optimise
+            # sigma = sqrt(s_p) s instead, whose cost weight is 1 (same problem).
+            self.S = opti.variable(m) / ca.sqrt(P["slack_weight"])
+        else:
+            self.S = opti.variable(m) if m else ca.MX(0, 1)
         X, U, S = self.X, self.U, self.S
 
         cost = 0
@@ -243,8 +264,14 @@ class OptiMpc:
                     P["theta"][i], P["epsilon"], P["wheel_radius"], P["wheel_distance"]
                 )
                 opti.subject_to(opti.bounded(P["omega_min"], a @ U[:, i], P["omega_max"]))
-            if structure.quadratic_velocity:
+            if structure.quadratic_velocity and conic:  # a second-order cone (Eq. 3.45)
+                opti.subject_to(ca.norm_2(U[:, i]) <= P["v_max"])
+            elif structure.quadratic_velocity:  # Eq. 3.48, smooth for NLP solvers
                 opti.subject_to(ca.sumsqr(U[:, i]) <= P["v_max"] ** 2)
+            if structure.polygon_velocity:
+                sides = structure.polygon_sides
+                opti.subject_to(ca.DM(velocity.polygon_normals(sides)) @ U[:, i]
+                                <= P["v_max"] * velocity.polygon_offset(sides))
             if structure.acceleration_constraints:
                 prev = P["u_last"] if i == 0 else U[:, i - 1]
                 opti.subject_to(opti.bounded(-P["du_max"], U[:, i] - prev, P["du_max"]))
@@ -263,6 +290,11 @@ class OptiMpc:
                 {"osqp.eps_abs": 1e-9, "osqp.eps_rel": 1e-9, "osqp.max_iter": 20000,
                  "osqp.polish": True, "osqp.verbose": False}
             )
+        elif structure.solver == "sqpmethod":
+            options.update(SQP_OPTIONS)
+        elif structure.solver == "superscs":
+            options.update({"superscs.eps": 1e-6, "superscs.verbose": 0,
+                            "superscs.max_iters": 5000, "error_on_fail": False})
         options.update(solver_options or {})
         opti.solver(structure.solver, options)
 
