@@ -5,4 +5,4 @@ Each kind is a module with ``main(out_dir: Path, quick: bool = False) -> None`` 
 """
 
 #: Benchmark kind -> module implementing it.
-BENCHMARKS: dict[str, str] = {}
+BENCHMARKS: dict[str, str] = {"velocity": "mpc_casadi.bench.velocity"}
