@@ -1,4 +1,5 @@
-"""An :class:`~mpc_casadi.mpc.OptiMpc` step generated to C, compiled and loaded back.
+"""An :class:`~mpc_casadi.mpc.OptiMpc` step as a CasADi Function: in-process, or generated
+to C, compiled and loaded back.
 
 Small on purpose: the benchmark's own compiled variant (sqpmethod over DAQP, or the linear
 QP over DAQP) until the project's compiled backend (issue 3) is on main. The C file and the
@@ -45,17 +46,25 @@ def compile_step(mpc: OptiMpc, folder: Path, name: str = "mpc_step") -> Path:
     return lib
 
 
-class CompiledMpc:
-    """Same interface as :class:`OptiMpc` (``solve``), backed by the compiled library.
+class FunctionMpc:
+    """Same interface as :class:`OptiMpc` (``solve``), backed by a CasADi Function
+    ``p -> (U, X, S)``: the in-process ``OptiMpc.to_function()`` or its compiled library.
 
-    The generated function returns no solver status: ``success`` means a finite answer,
-    and the controller's own check of every constraint decides whether it is used.
+    The function returns no solver status: ``success`` means a finite answer, and the
+    controller's own check of every constraint decides whether it is used.
     """
 
-    def __init__(self, mpc: OptiMpc, folder: Path, name: str = "mpc_step"):
-        self.structure = mpc.structure
-        self.library = compile_step(mpc, folder, name)
-        self.function = ca.external(name, str(self.library))
+    def __init__(self, structure, function: ca.Function):
+        self.structure = structure
+        self.function = function
+
+    @classmethod
+    def in_process(cls, mpc: OptiMpc) -> FunctionMpc:
+        return cls(mpc.structure, mpc.to_function())
+
+    @classmethod
+    def compiled(cls, mpc: OptiMpc, folder: Path, name: str = "mpc_step") -> FunctionMpc:
+        return cls(mpc.structure, ca.external(name, str(compile_step(mpc, folder, name))))
 
     def solve(self, settings: MpcSettings, data: StepData) -> StepResult:
         p = pack_parameters(self.structure, settings, data)

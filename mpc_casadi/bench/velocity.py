@@ -3,14 +3,18 @@
 Closed loops of the thesis's 5.3 wall scenario and the 5.5 crossing, for every velocity
 constraint family and every solver that handles it, at N in {10, 20, 40}:
 
-* ``linear`` (wheel speeds, Eq. 3.50-3.58) with DAQP, in-process and compiled;
-* ``quadratic`` (||u|| <= v_max, Eq. 3.45) with IPOPT, sqpmethod over DAQP (in-process and
-  compiled) and SuperSCS (second-order cone);
+* ``linear`` (wheel speeds, Eq. 3.50-3.58) with DAQP;
+* ``quadratic`` (||u|| <= v_max, Eq. 3.45) with IPOPT, sqpmethod over DAQP and SuperSCS
+  (second-order cone);
 * ``polygon-m`` (inscribed m-gon, m in {8, 16, 32}) with DAQP;
 * ``both`` with IPOPT and sqpmethod;
 * on the wall scenario also the thesis's other cases: ``none`` (acceleration and wall only,
   Fig. 5.12-5.17) with IPOPT and DAQP, and ``quadratic-only`` (no acceleration or position
   constraints, Fig. 5.8-5.9) with IPOPT.
+
+Backends: ``opti`` (``Opti.solve``, what ``mpc-casadi run`` uses) for all; ``function`` (the
+step as an in-process CasADi Function, no Opti overhead) for linear/DAQP and quadratic with
+IPOPT and sqpmethod; ``compiled`` (generated C) for linear/DAQP and quadratic/sqpmethod.
 
 Columns of ``velocity.csv``: loop-time median and p99 over the steps whose solution was
 accepted (a failed solve is counted in ``failures``, never timed), ``max_speed_ratio``
@@ -43,7 +47,7 @@ from ..model import wheel_matrix
 from ..mpc import MpcSettings, MpcStructure, OptiMpc, StepData, StepResult
 from ..simulation import RunResult, build_controller, run
 from ..summary import summarize
-from .compiled_step import CompiledMpc
+from .compiled_step import FunctionMpc
 
 SCENARIOS = ("thesis_5_3_wall", "thesis_5_5_crossing")
 HORIZONS = (10, 20, 40)
@@ -57,6 +61,9 @@ RATIO_COLUMNS = ("scenario", "quadratic_solver", "linear_solver", "backend", "N"
                  "linear_median_us")
 
 
+SUFFIX = {"opti": "", "function": " (fn)", "compiled": " (C)"}
+
+
 @dataclass(frozen=True)
 class Case:
     """One closed loop: a constraint family, a solver, a backend."""
@@ -65,7 +72,8 @@ class Case:
     """``linear``, ``quadratic``, ``both``, ``polygon-M``, ``none`` or ``quadratic-only``."""
     solver: str
     backend: str = "opti"
-    """``opti`` (in-process) or ``compiled`` (generated C, loaded back)."""
+    """``opti`` (``Opti.solve``, in-process), ``function`` (the step as an in-process CasADi
+    Function: no Opti overhead) or ``compiled`` (generated C, loaded back)."""
     wall_only: bool = False
     """Run on the wall scenario only (the thesis's extra cases of 5.3)."""
 
@@ -79,15 +87,17 @@ class Case:
 
     @property
     def label(self) -> str:
-        suffix = " (C)" if self.backend == "compiled" else ""
+        suffix = SUFFIX[self.backend]
         return f"{self.formulation} / {self.solver}{suffix}"
 
 
 def cases(quick: bool) -> list[Case]:
     sides = POLYGON_SIDES[:1] if quick else POLYGON_SIDES
     return [
-        Case("linear", "daqp"), Case("linear", "daqp", "compiled"),
-        Case("quadratic", "ipopt"), Case("quadratic", "sqpmethod"),
+        Case("linear", "daqp"), Case("linear", "daqp", "function"),
+        Case("linear", "daqp", "compiled"),
+        Case("quadratic", "ipopt"), Case("quadratic", "ipopt", "function"),
+        Case("quadratic", "sqpmethod"), Case("quadratic", "sqpmethod", "function"),
         Case("quadratic", "sqpmethod", "compiled"), Case("quadratic", "superscs"),
         *(Case(f"polygon-{m}", "daqp") for m in sides),
         Case("both", "ipopt"), Case("both", "sqpmethod"),
@@ -183,7 +193,9 @@ class Backends:
             if backend == "compiled":
                 folder = self.build_dir / (
                     f"{structure.velocity_constraints}_{structure.solver}_N{structure.horizon}")
-                mpc = CompiledMpc(mpc, folder)
+                mpc = FunctionMpc.compiled(mpc, folder)
+            elif backend == "function":
+                mpc = FunctionMpc.in_process(mpc)
             self._cache[key] = mpc
         return self._cache[key]
 
@@ -242,7 +254,7 @@ def ratio_rows(base: Scenario, horizon: int, backends: Backends, duration: float
                quadratic: list[Case]) -> list[dict]:
     """Per-step loop-time ratios quadratic / linear on the same problems, one run."""
     rows = []
-    for backend in ("opti", "compiled"):
+    for backend in SUFFIX:
         quads = [c for c in quadratic if c.backend == backend]
         if not quads:
             continue

@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..plots import plot_loop_time, plot_trajectory, plot_velocity  # noqa: E402
-from .velocity import _asked_wheels  # noqa: E402
+from .velocity import SUFFIX, _asked_wheels  # noqa: E402
 
 
 def _fmt(v, digits=3) -> str:
@@ -124,7 +124,7 @@ def write_plots(out_dir: Path, rows: list[dict], ratios: list[dict], kept: dict,
             sel = [r for r in rows if r["scenario"] == scenario and
                    (r["formulation"], r["solver"], r["backend"]) == (f, s, b)]
             ax.semilogy([r["N"] for r in sel], [r["median_us"] / 1e3 for r in sel], "o-",
-                        ms=3, label=f"{f} / {s}" + (" (C)" if b == "compiled" else ""))
+                        ms=3, label=f"{f} / {s}{SUFFIX[b]}")
         ax.set_xlabel("N")
         ax.set_ylabel("median loop time [ms]")
         ax.set_title(scenario)
@@ -141,7 +141,7 @@ def write_plots(out_dir: Path, rows: list[dict], ratios: list[dict], kept: dict,
         err = np.abs(np.array([[r["ratio_p10"] for r in sel], [r["ratio_p90"] for r in sel]])
                      - med)
         ax.errorbar(n, med, yerr=err, fmt="o-", capsize=3,
-                    label=f"{key[1]} / daqp" + (" (C)" if key[0] == "compiled" else ""))
+                    label=f"{key[1]} / daqp{SUFFIX[key[0]]}")
     ax.axhline(1.0, color="k", lw=0.8)
     ax.set_yscale("log")
     ax.set_xlabel("N")
