@@ -29,10 +29,12 @@ from .velocity import QP_SOLVERS  # noqa: F401  (re-exported: conic plugins for 
 
 #: sqpmethod over DAQP: both generate C code. Exact Hessian: the quadratic constraint's
 #: curvature enters with a non-negative multiplier, so every QP stays strictly convex.
+#: Tolerances are absolute: with s_p = 1e9 an active slack puts multipliers near 1e8, and
+#: the KKT residuals stall at ~1e-7 (rounding), so tighter ones only hit max_iter.
 SQP_OPTIONS = {
     "qpsol": "daqp", "qpsol_options": {"error_on_fail": False},
     "print_header": False, "print_iteration": False, "print_status": False,
-    "tol_pr": 1e-9, "tol_du": 1e-9, "max_iter": 50, "error_on_fail": False,
+    "tol_pr": 1e-6, "tol_du": 1e-5, "max_iter": 50, "error_on_fail": False,
 }
 
 
@@ -240,8 +242,8 @@ class OptiMpc:
         self.U = opti.variable(2, n)
         P = _unpack_symbolic(structure, self.p)
         if m and structure.solver in velocity.SOC_SOLVERS:
-            # A first-order conic solver fails on weights like s_p = 1e9: optimise
-            # sigma = sqrt(s_p) s instead, whose cost weight is 1 (same problem).
+            # A first-order conic solver fails on a cost weight like s_p = 1e9: optimise
+            # sigma = sqrt(s_p) s instead, whose weight is 1 (same problem).
             self.S = opti.variable(m) / ca.sqrt(P["slack_weight"])
         else:
             self.S = opti.variable(m) if m else ca.MX(0, 1)

@@ -25,6 +25,10 @@ from mpc_casadi.velocity import (
 N, M = 8, 3
 SETTINGS = MpcSettings(feedforward=0.0)
 V_MAX = SETTINGS.v_max
+#: Relative excess of ||u|| over v_max each solver's tolerance allows: IPOPT tol 1e-9;
+#: sqpmethod tol_pr 1e-6 on u'u <= v_max^2, i.e. 1e-6 / (2 v_max^2) ~ 1.7e-6; SuperSCS eps 1e-6
+#: on a scaled problem, ~1e-5 (the controller's own acceptance threshold).
+SPEED_TOL = {"ipopt": 1e-7, "sqpmethod": 2e-6, "superscs": 1e-5}
 
 
 @cache
@@ -61,9 +65,9 @@ def speeds(res: StepResult) -> np.ndarray:
 def test_quadratic_keeps_every_input_inside_the_disc(name, velocity, slots, seed):
     res = solver(velocity, name, slots=slots).solve(SETTINGS, far_problem(seed, slots))
     assert res.success
-    assert np.all(speeds(res) <= V_MAX * (1 + 1e-7))
+    assert np.all(speeds(res) <= V_MAX * (1 + SPEED_TOL[name]))
     if velocity == "quadratic" and slots == 0:  # nothing else binds: the disc is active
-        assert speeds(res).max() >= V_MAX * (1 - 1e-6)
+        assert speeds(res).max() >= V_MAX * (1 - 1e-5)
 
 
 def test_superscs_handles_the_cone():
@@ -76,7 +80,7 @@ def test_superscs_handles_the_cone():
         if not res.success:
             continue
         successes += 1
-        assert np.all(speeds(res) <= V_MAX * (1 + 1e-5))
+        assert np.all(speeds(res) <= V_MAX * (1 + SPEED_TOL["superscs"]))
         ref = solver("quadratic", "ipopt").solve(SETTINGS, data)
         agree += bool(np.abs(res.u - ref.u).max() < 1e-2)
     assert successes >= 9
@@ -141,7 +145,7 @@ def test_compiled_sqpmethod_matches_in_process(tmp_path):
         data = far_problem(seed)
         a, b = mpc.solve(SETTINGS, data), compiled.solve(SETTINGS, data)
         assert a.success and b.success
-        assert np.all(speeds(b) <= V_MAX * (1 + 1e-7))
+        assert np.all(speeds(b) <= V_MAX * (1 + SPEED_TOL["sqpmethod"]))
         np.testing.assert_allclose(b.u, a.u, atol=1e-7)
 
 
