@@ -106,9 +106,10 @@ def write_plots(out_dir: Path, rows: list[dict], ratios: list[dict], kept: dict,
             path = out_dir / f"{kind}_{scenario}.png"
             _save(fig, path)
             paths.append(path)
-        ax = plot_trajectory(items[0][1][0])
-        for label, (result, _) in items[1:]:
-            ax.plot(result.log["p"][:, 0], result.log["p"][:, 1], lw=0.8, label=label)
+        ax = plot_trajectory(items[0][1][0])  # its "robot centre" is the first case's
+        for label, (result, _) in items:
+            ax.plot(result.log["pose"][:, 0], result.log["pose"][:, 1], lw=0.8, label=label)
+        ax.set_title(f"{scenario}, N = {plot_n}: robot centre per case (Fig. 5.2-5.3)")
         ax.legend(fontsize="x-small")
         path = out_dir / f"trajectory_{scenario}.png"
         _save(ax.figure, path)
