@@ -45,7 +45,7 @@ def far_problem(seed: int, slots: int = M) -> StepData:
     angle = rng.uniform(-np.pi, np.pi)
     ref = xi0 + np.outer(np.arange(N + 1) + rng.uniform(5, 30), [np.cos(angle), np.sin(angle)])
     theta = rng.uniform(-np.pi, np.pi, N)
-    u_last = rng.uniform(-0.5, 0.5, 2) * V_MAX / np.sqrt(2)
+    u_last = rng.uniform(-SETTINGS.du_max, SETTINGS.du_max, 2)  # U = 0 reachable
     h = rng.normal(size=(slots, N + 1, 2))
     h /= np.linalg.norm(h, axis=2, keepdims=True)
     dl = rng.uniform(0.0, 0.5, (slots, N + 1))

@@ -5,4 +5,7 @@ Each kind is a module with ``main(out_dir: Path, quick: bool = False) -> None`` 
 """
 
 #: Benchmark kind -> module implementing it.
-BENCHMARKS: dict[str, str] = {"velocity": "mpc_casadi.bench.velocity"}
+BENCHMARKS: dict[str, str] = {
+    "avoidance": "mpc_casadi.bench.avoidance",
+    "velocity": "mpc_casadi.bench.velocity",
+}
