@@ -25,6 +25,8 @@ from .config import Scenario
 from .controller import Controller, ControllerState, Outcome
 from .model import point_position, rk4_unicycle, wheels_to_unicycle
 from .mpc import MpcSettings, MpcStructure, OptiMpc
+from .perception import sensing
+from .perception.tracking import TrackerState
 from .reference import TimedPath
 from .terminal import terminal_scalar
 
@@ -36,7 +38,8 @@ def build_controller(scenario: Scenario, backend: OptiMpc | None = None) -> Cont
     settings = MpcSettings.from_config(robot, c, terminal_scalar(c.S, c.Q, c.R, c.tau))
     return Controller(
         structure, settings, robot.radius, scenario.avoidance.safety_distance,
-        c.fallback_steps, scenario.avoidance.position_constraints != "none", backend)
+        c.fallback_steps, scenario.avoidance.position_constraints != "none", backend,
+        personal_space=sensing.personal_space_from_scenario(scenario))
 
 
 def obstacle_states(scenario: Scenario, t: float) -> np.ndarray:
@@ -93,6 +96,8 @@ class RunResult:
     time_to_goal: float | None
     error: str | None = None
     notes: list[str] = field(default_factory=list)
+    perception: dict = field(default_factory=dict)
+    """``sensor.mode: laser``: perception passes kept for plots (perception.sensing)."""
 
     @property
     def steps(self) -> int:
@@ -134,6 +139,9 @@ def run(scenario: Scenario, controller: Controller | None = None,
     goal_index, time_to_goal, error = 0, None, None
     w_max, w_min = rob.v_max / rob.wheel_radius, rob.v_min / rob.wheel_radius
     anchor = _anchor_loop(scenario, path, steps) if not goal_mode else None
+    perception = sensing.params_from_scenario(scenario)  # None: ground truth
+    tracker = TrackerState.empty()  # run state of the laser's tracker
+    snapshots: dict = {}
 
     try:
         for k in range(steps):
@@ -141,8 +149,15 @@ def run(scenario: Scenario, controller: Controller | None = None,
             p = point_position(pose, rob.epsilon)
             true_obs = obstacle_states(scenario, t)
             visible = np.linalg.norm(true_obs[:, :2] - pose[:2], axis=1) <= scenario.sensor.range
-            seen = true_obs[visible].copy()
-            if scenario.sensor.noise_std > 0 and len(seen):
+            seen, seen_index, walls = true_obs[visible].copy(), np.flatnonzero(visible), segments
+            if perception is not None:  # laser: tracked objects and perceived lines
+                sensed, tracker = sensing.sense(perception, tracker, pose, p, tau, segments,
+                                                true_obs, rng)
+                seen, walls = sensed.obstacles, sensed.segments
+                seen_index = sensing.label_tracks(seen, true_obs)  # for the log only
+                snapshots = sensing.keep_snapshots(snapshots, t, sensed, pose, true_obs,
+                                                   segments, rob.radius)
+            elif scenario.sensor.noise_std > 0 and len(seen):
                 seen[:, :2] += rng.normal(0.0, scenario.sensor.noise_std, (len(seen), 2))
 
             if goal_mode:
@@ -159,8 +174,8 @@ def run(scenario: Scenario, controller: Controller | None = None,
 
             start = time.perf_counter()
             if anchor is not None:  # part of the loop: its time counts in loop_time
-                window, anchor, record = anchor.step(p, seen, np.flatnonzero(visible), segments)
-            out, state = ctrl.step(state, pose, p, window, seen, segments)
+                window, anchor, record = anchor.step(p, seen, seen_index, segments)
+            out, state = ctrl.step(state, pose, p, window, seen, walls)
             loop_time = time.perf_counter() - start
 
             # The plant: wheel speeds saturated at the motors, unicycle integrated finely.
@@ -178,7 +193,8 @@ def run(scenario: Scenario, controller: Controller | None = None,
                 progress(k + 1, steps)
     except Exception as err:  # keep the log: the caller writes it with the error
         error = f"{type(err).__name__}: {err}"
-    return RunResult(scenario, log.arrays(), time_to_goal is not None, time_to_goal, error)
+    return RunResult(scenario, log.arrays(), time_to_goal is not None, time_to_goal, error,
+                     perception=snapshots)
 
 
 def log_step(log: RunLog, t, pose, p, ref, window, out, wheels, true_obs, visible,
