@@ -26,9 +26,9 @@ from .errors import UserError
 
 #: Conic plugins that solve QPs (linear constraints only).
 QP_SOLVERS = ("daqp", "osqp", "qrqp", "hpipm")
-#: Conic plugins that handle second-order cones (checked here: superscs; the rest, when
-#: CasADi finds their licensed libraries).
-SOC_SOLVERS = ("superscs", "clarabel", "gurobi", "cplex", "mosek")
+#: Conic plugins that handle second-order cones: superscs (checked here, in the casadi
+#: wheel); gurobi and cplex when CasADi finds their licensed libraries (not checked here).
+SOC_SOLVERS = ("superscs", "gurobi", "cplex")
 #: NLP plugins: the quadratic constraint is a smooth inequality for them.
 NLP_SOLVERS = ("ipopt", "sqpmethod")
 #: NLP plugins CasADi can generate C code for (over a code-generating QP solver).

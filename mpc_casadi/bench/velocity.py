@@ -19,9 +19,9 @@ IPOPT and sqpmethod; ``compiled`` (generated C) for linear/DAQP and quadratic/sq
 Columns of ``velocity.csv``: loop-time median and p99 over the steps whose solution was
 accepted (a failed solve is counted in ``failures``, never timed), ``max_speed_ratio``
 (max ||v_P|| commanded / v_max), ``max_wheel_ratio`` (max |omega_wheel| / bound of the first
-input the optimiser returned, before the controller's safety scaling: what the formulation
+input the optimiser returned, before the controller's safety layer: what the formulation
 itself allows), ``max_wheel_ratio_cmd`` (same, for the command sent), ``limited_steps``
-(steps the controller had to scale into the wheel limits), ``tracking_rmse``,
+(steps whose optimiser answer broke the wheel limits), ``tracking_rmse``,
 ``time_to_goal``.
 
 The quadratic/linear loop-time ratio is measured in one closed loop per N (the wall
@@ -225,7 +225,7 @@ def measure(scenario: Scenario, case: Case, backends: Backends) -> tuple[dict, R
         "failures": int(np.sum(~solved)), "median_us": pct(50), "p99_us": pct(99),
         "max_speed_ratio": float(np.linalg.norm(log["u"], axis=1).max() / rob.v_max),
         "max_wheel_ratio": asked, "max_wheel_ratio_cmd": float(cmd.max()),
-        "limited_steps": int(np.sum(_scaled(rec, scenario) > 1 + 1e-6)),
+        "limited_steps": int(np.sum(_asked_ratio(rec, scenario) > 1 + 1e-6)),
         "tracking_rmse": summary["tracking_rmse"],
         "time_to_goal": result.time_to_goal if result.time_to_goal is not None else math.nan,
     }
@@ -239,14 +239,14 @@ def _asked_wheels(rec: Recorder, scenario: Scenario) -> np.ndarray:
     return np.einsum("nij,nj->ni", a, np.asarray(rec.u0))
 
 
-def _scaled(rec: Recorder, scenario: Scenario) -> np.ndarray:
+def _asked_ratio(rec: Recorder, scenario: Scenario) -> np.ndarray:
     rob = scenario.robot
     w = np.abs(_asked_wheels(rec, scenario)).max(axis=1) / (rob.v_max / rob.wheel_radius)
     return np.where(np.isfinite(w), w, 0.0)
 
 
 def _wheel_ratio(rec: Recorder, scenario: Scenario) -> float:
-    w = _scaled(rec, scenario)
+    w = _asked_ratio(rec, scenario)
     return float(w.max()) if len(w) else math.nan
 
 

@@ -33,7 +33,7 @@ def write_markdown(path: Path, rows: list[dict], ratios: list[dict], quick: bool
              f"{ca.__version__}, {platform.machine()}, {platform.python_version()}. Loop time: "
              "the controller step, over accepted solutions only (`failures` are not timed). "
              "`max_wheel_ratio`: what the optimiser asked for; `_cmd`: after the controller's "
-             "safety scaling.", ""]
+             "safety layer.", ""]
     for scenario in dict.fromkeys(r["scenario"] for r in rows):
         lines += [f"## {scenario}", "", "| " + " | ".join(cols) + " |",
                   "|" + "---|" * len(cols)]
