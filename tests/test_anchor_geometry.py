@@ -15,7 +15,7 @@ radius = st.floats(0.1, 5.0)
 @given(point, point, point)
 def test_signed_distance_is_projection_on_the_normal(p, v, p0):
     d = g.signed_distance(p, v, p0)
-    if np.linalg.norm(v) < 1e-9:
+    if np.linalg.norm(v) <= g.TINY:  # the generator's own threshold for "no direction"
         assert d == 0.0
         return
     # |d| is the distance to the line (Eq. 4.11); the sign says which side (Eq. 4.12).
