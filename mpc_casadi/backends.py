@@ -33,6 +33,9 @@ def compiled_unsupported(structure: MpcStructure) -> str | None:
     """Why ``structure`` cannot run compiled, or None when it can."""
     if structure.quadratic_velocity:
         return "the quadratic velocity constraint is not a QP and is not generated to C"
+    if structure.velocity_constraints not in ("linear", "none"):
+        return (f"velocity constraints {structure.velocity_constraints!r} are not in the "
+                "generated formulation (linear or none)")
     if structure.solver not in STAGEWISE_SOLVERS:
         return (f"solver {structure.solver!r} does not generate self-contained C "
                 f"(generated: {', '.join(STAGEWISE_SOLVERS)})")

@@ -264,6 +264,9 @@ def make_problem(structure: MpcStructure, solver: str | None = None,
                  options: dict | None = None, layout: Layout | None = None):
     """The low-level problem of ``structure`` in ``layout`` (default: the solver's)."""
     solver = solver or structure.solver
+    if structure.velocity_constraints not in ("linear", "none", "quadratic", "both"):
+        raise ValueError(f"velocity constraints {structure.velocity_constraints!r} are not "
+                         "in the low-level formulation")
     layout = layout or DEFAULT_LAYOUT.get(solver)
     if layout == "condensed":
         from .condensed import CondensedProblem

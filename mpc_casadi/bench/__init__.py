@@ -10,4 +10,5 @@ BENCHMARKS: dict[str, str] = {
     "horizon": "mpc_casadi.bench.horizon",
     "perception": "mpc_casadi.bench.perception",
     "sensing": "mpc_casadi.bench.sensing",
+    "velocity": "mpc_casadi.bench.velocity",
 }
