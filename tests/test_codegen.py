@@ -113,7 +113,8 @@ def test_unwritable_cache_falls_back_in_process(tmp_path):
 
 @pytest.mark.parametrize("structure,why", [
     (MpcStructure(N, "linear", True, M, "ipopt"), "does not generate self-contained C"),
-    (MpcStructure(N, "quadratic", True, M, "daqp"), "not a QP"),
+    (MpcStructure(N, "quadratic", True, M, "ipopt"), "not a QP"),
+    (MpcStructure(N, "polygon", True, M, "daqp"), "not in the generated formulation"),
 ])
 def test_structures_that_do_not_generate_run_in_process(tmp_path, structure, why):
     said: list[str] = []
