@@ -1,7 +1,7 @@
 """Writing a run's output folder: summary.json, log.npz and plots.
 
-Each file is written under a temporary name and renamed into place, so a folder never
-holds a half-written file. Output goes where the user says, or to a cache folder; never to
+The summary and the log are written under a temporary name and renamed into place, so
+neither is ever half-written; bad input is rejected before the folder is created. Output goes where the user says, or to a cache folder; never to
 the working directory.
 """
 
