@@ -1,8 +1,8 @@
 """Writing a run's output folder: summary.json, log.npz and plots.
 
 The summary and the log are written under a temporary name and renamed into place, so
-neither is ever half-written; bad input is rejected before the folder is created. Output goes where the user says, or to a cache folder; never to
-the working directory.
+neither is ever half-written; bad input is rejected before the folder is created. Output
+goes where the user says, or to a cache folder; never to the working directory.
 """
 
 from __future__ import annotations
