@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .anchor.geometry import point_segment_distance
 from .perception.social import social_half_planes
 
 
@@ -109,10 +110,8 @@ def wall_line(p_a, p_b, position) -> tuple[np.ndarray, float]:
 
 def segment_distance(points: np.ndarray, p_a, p_b) -> np.ndarray:
     """Distance of points (..., 2) to the segment (p_a, p_b)."""
-    p_a, p_b = np.asarray(p_a, dtype=float), np.asarray(p_b, dtype=float)
-    ab = p_b - p_a
-    t = np.clip(((points - p_a) @ ab) / max(float(ab @ ab), 1e-300), 0.0, 1.0)
-    return np.linalg.norm(points - (p_a + t[..., None] * ab), axis=-1)
+    return point_segment_distance(np.asarray(points, dtype=float), np.asarray(p_a, dtype=float),
+                                  np.asarray(p_b, dtype=float))
 
 
 def _plan_velocity(robot_pred: np.ndarray, tau: float) -> np.ndarray:

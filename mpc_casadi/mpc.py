@@ -19,6 +19,7 @@ U = u(k..k+N-1) (2 x N), one slack per half-plane slot S (n_slots).
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from functools import cache
 
 import casadi as ca
 import numpy as np
@@ -166,6 +167,7 @@ class StepResult:
     """The solver's return status."""
 
 
+@cache  # called every step by pack_parameters; a structure's layout never changes
 def parameter_layout(structure: MpcStructure) -> dict[str, tuple[int, tuple[int, ...]]]:
     """Offsets and shapes of each named block in the flat parameter vector."""
     n, m = structure.horizon, structure.n_slots

@@ -10,6 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .anchor.geometry import point_segment_distance
+
 
 @dataclass(frozen=True)
 class TimedPath:
@@ -58,9 +60,6 @@ class TimedPath:
         points = np.asarray(points, dtype=float).reshape(-1, 2)
         if len(self.waypoints) == 1:
             return np.linalg.norm(points - self.waypoints[0], axis=1)
-        best = np.full(len(points), np.inf)
-        for a, b in zip(self.waypoints[:-1], self.waypoints[1:], strict=True):
-            ab = b - a
-            t = np.clip(((points - a) @ ab) / max(float(ab @ ab), 1e-300), 0.0, 1.0)
-            best = np.minimum(best, np.linalg.norm(points - (a + t[:, None] * ab), axis=1))
-        return best
+        d = point_segment_distance(points[:, None, :], self.waypoints[None, :-1],
+                                   self.waypoints[None, 1:])
+        return d.min(axis=1)
