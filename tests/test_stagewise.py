@@ -119,7 +119,9 @@ def assert_agrees_or_is_better(got, ref, viol, cost, viol_ref, cost_ref) -> None
     tol = 1e-5 if np.any(ref.slack > 1e-6) else TOL
     if np.max(np.abs(got.u[0] - ref.u[0])) <= tol:
         return
-    assert viol_ref > 1e-6 or (viol <= 1e-6 and cost < cost_ref)
+    # With an active slack (s_p = 1e9) inputs can differ beyond 1e-5 at costs equal to the
+    # solvers' relative accuracy: then ours must be no worse than that (seen: 7e-6).
+    assert viol_ref > 1e-6 or (viol <= 1e-6 and cost < cost_ref * (1 + 1e-5))
 
 
 @pytest.mark.parametrize("accel,velocity", [(False, "linear"), (True, "none"), (False, "none")])
