@@ -1,7 +1,8 @@
 """The MPC of :mod:`mpc_casadi.mpc` as low-level ``casadi.qpsol`` problems (OCP, sparse).
 
-The condensed layout, the default for DAQP, is in :mod:`mpc_casadi.condensed`;
-:func:`make_problem` picks the builder of a layout.
+The positions layout, the default for DAQP, is in :mod:`mpc_casadi.positions`, the
+condensed one in :mod:`mpc_casadi.condensed`; :func:`make_problem` picks the builder of
+a layout.
 
 Same description (:class:`MpcStructure`), same runtime inputs (:class:`MpcSettings`,
 :class:`StepData`, one parameter vector), same answer as :class:`OptiMpc`, but laid out
@@ -63,6 +64,10 @@ def solver_options(solver: str) -> dict:
     if solver == "osqp":
         return common | {"osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 40000,
                                   "polish": True, "verbose": False}, "warm_start_primal": True}
+    if solver == "daqp":
+        # DAQP's default (1e-6, on normalized rows) stopped on steps with a barely active
+        # slack with u(k) 1.5e-6 off the exact answer; the generated step uses the same.
+        return common | {"daqp": {"primal_tol": 1e-8}}
     if solver == "qrqp":
         return common | {"print_iter": False, "print_header": False, "max_iter": 200}
     return common
@@ -90,12 +95,13 @@ def stage_dims(structure: MpcStructure) -> StageDims:
     return StageDims(n, nx, 2, ng, carry)
 
 
-Layout = Literal["ocp", "sparse", "condensed"]
+Layout = Literal["ocp", "sparse", "condensed", "positions"]
 
 #: Layout each plugin gets by default: HPIPM needs the OCP structure; DAQP (dense, needs a
-#: positive definite Hessian) is fastest and most accurate on the condensed form; the
+#: positive definite Hessian) gets the positions layout, which its generated hot-started
+#: step exploits (docs/codegen.md has the measurements against the condensed one); the
 #: sparse solvers get the compact sparse form (no lifted copies).
-DEFAULT_LAYOUT: dict[str, Layout] = {"hpipm": "ocp", "daqp": "condensed", "osqp": "sparse",
+DEFAULT_LAYOUT: dict[str, Layout] = {"hpipm": "ocp", "daqp": "positions", "osqp": "sparse",
                                      "qrqp": "sparse"}
 
 
@@ -268,6 +274,12 @@ def make_problem(structure: MpcStructure, solver: str | None = None,
         raise ValueError(f"velocity constraints {structure.velocity_constraints!r} are not "
                          "in the low-level formulation")
     layout = layout or DEFAULT_LAYOUT.get(solver)
+    if layout == "positions":
+        from .positions import PositionsProblem
+
+        if solver != "daqp":
+            raise ValueError(f"solver {solver!r} does not take the positions layout")
+        return PositionsProblem(structure, solver, solver_options(solver) | (options or {}))
     if layout == "condensed":
         from .condensed import CondensedProblem
 

@@ -18,9 +18,11 @@ def test_codegen_writes_a_folder_whose_driver_runs(tmp_path, capsys):
     assert main(["codegen", str(config), "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert str(out) in printed and "N=4" in printed
-    for name in ("mpc_step.c", "mpc_step.h", "libmpc_step.so", "mpc_driver", "README.md",
-                 "Makefile"):
+    # the default (DAQP, positions layout): CasADi's C for the QP data, and the hot-start glue
+    for name in ("mpc_qp.c", "hot_daqp.c", "mpc_step.h", "libmpc_step.so", "mpc_driver",
+                 "README.md", "Makefile"):
         assert (out / name).is_file()
+    assert "mpc_qp.c hot_daqp.c" in (out / "Makefile").read_text()
     run = subprocess.run([str(out / "mpc_driver"), "--steps", "50", "--rate", "0"],
                          check=True, capture_output=True, text=True)
     assert parse_summary(run.stdout)["failures"] == 0

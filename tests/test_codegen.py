@@ -130,7 +130,8 @@ def test_generate_refuses_a_plugin_without_code_generation(tmp_path):
 
 def test_build_reports_the_compiler_error_in_one_line(tmp_path):
     gen = generate(STRUCTURE, tmp_path)
-    gen.source.write_text(gen.source.read_text() + "\nthis is not C;\n")
+    source = gen.folder / gen.sources[0]
+    source.write_text(source.read_text() + "\nthis is not C;\n")
     with pytest.raises(BuildError) as err:
         build(gen)
     assert "\n" not in str(err.value) and "error" in str(err.value)
@@ -159,7 +160,9 @@ def test_readme_command_builds_a_driver_that_replays_recorded_steps(tmp_path, co
     first = np.loadtxt(tmp_path / "u.txt")
     assert np.all(first[:, 2] == 0)
     first = first[:, :2]
-    expected = np.array([compiled.solve(SETTINGS, d).u[0] for d in problems])
+    # A fresh load of the same library, fed the same sequence: the same hot starts
+    fresh = load(STRUCTURE, gen.library)
+    expected = np.array([fresh.solve(SETTINGS, d).u[0] for d in problems])
     np.testing.assert_allclose(first, expected, atol=1e-12)
     assert len(np.loadtxt(tmp_path / "t.csv", skiprows=1)) == 30
 
@@ -178,3 +181,27 @@ def test_load_refuses_a_library_of_another_structure(compiled):
 
     with pytest.raises(LoadError, match="another structure"):
         load(MpcStructure(N + 1, "linear", True, M, "daqp"), compiled.library)
+
+
+def test_hot_start_does_not_change_the_answer(tmp_path):
+    """The generated DAQP step starts from the last step's working set: its answers must
+    not depend on what it solved before (beyond the solver tolerance)."""
+    problems = [random_problem(s, N, M, s % 2 == 0, s % 3 == 0) for s in range(40)]
+    forward = cached_solver(STRUCTURE, tmp_path / "a", lambda _: None)
+    backward = cached_solver(STRUCTURE, tmp_path / "b", lambda _: None)
+    u_fwd = [forward.solve(SETTINGS, d).u[0] for d in problems]
+    u_bwd = [backward.solve(SETTINGS, d).u[0] for d in reversed(problems)][::-1]
+    np.testing.assert_allclose(u_fwd, u_bwd, atol=1e-6, rtol=0)
+
+
+def test_unused_slots_come_back_when_filled(compiled):
+    """An unused slot (h = 0) is a zero row that DAQP ignores; once filled, it must bind."""
+    full = random_problem(3, N, M, True, False)
+    empty = dataclasses.replace(full, h=np.zeros_like(full.h), l=np.ones_like(full.l),
+                                dl=np.zeros_like(full.dl))
+    for data in (empty, full, empty, full):
+        got = compiled.solve(SETTINGS, data)
+        same = lowlevel(N, M, "daqp", None).solve(SETTINGS, data)
+        np.testing.assert_allclose(got.u, same.u, atol=1e-6, rtol=0)
+    assert np.all(compiled.solve(SETTINGS, full).slack > 1e-3)
+    assert np.all(compiled.solve(SETTINGS, empty).slack < 1e-9)

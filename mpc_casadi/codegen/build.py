@@ -47,8 +47,9 @@ def build(gen: Generated, driver: bool = False) -> Path:
     cc = find_compiler()
     if cc is None:
         raise BuildError("no C compiler found (set $CC or install cc)")
-    if not gen.source.is_file():
-        raise BuildError(f"{gen.source}: generated source is missing")
+    for name in gen.sources:
+        if not (gen.folder / name).is_file():
+            raise BuildError(f"{gen.folder / name}: generated source is missing")
     tmp = gen.folder / (gen.library.name + ".tmp")
     cmd = gen.library_command(cc)
     cmd[cmd.index("-o") + 1] = tmp.name

@@ -49,9 +49,8 @@ def codegen(config: Path, out: Path) -> list[str]:
     return [
         f"generated the MPC step (N={s.horizon}, {s.n_slots} half-plane slots, {s.solver}, "
         f"{gen.layout} layout) in {gen.folder}",
-        f"  C source and header: {gen.folder / (FUNCTION + '.c')}, "
-        f"{gen.folder / (FUNCTION + '.h')}",
-        f"  shared library:      {gen.library}",
-        f"  real-time driver:    {gen.folder / DRIVER} (try: --steps 1000 --rate 1000)",
-        f"  rebuild anywhere:    see {gen.folder / 'README.md'} or run make",
+        f"  C sources and header: {', '.join(gen.sources)}, {FUNCTION}.h",
+        f"  shared library:       {gen.library}",
+        f"  real-time driver:     {gen.folder / DRIVER} (try: --steps 1000 --rate 1000)",
+        f"  rebuild anywhere:     see {gen.folder / 'README.md'} or run make",
     ]
