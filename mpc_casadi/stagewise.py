@@ -65,9 +65,14 @@ def solver_options(solver: str) -> dict:
         return common | {"osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 40000,
                                   "polish": True, "verbose": False}, "warm_start_primal": True}
     if solver == "daqp":
-        # DAQP's default (1e-6, on normalized rows) stopped on steps with a barely active
-        # slack with u(k) 1.5e-6 off the exact answer; the generated step uses the same.
-        return common | {"daqp": {"primal_tol": 1e-8}}
+        # With s_p = 1e9 the slack columns of DAQP's M = A R^-1 are ~1e-5 of the others:
+        # - primal_tol (default 1e-6, on unit rows) stopped with u(k) 1.5e-6 off the exact
+        #   answer on steps with a barely active slack;
+        # - zero_tol (default 1e-11) took two obstacle rows that differ only in their slack
+        #   entries for linearly dependent, and stopped 0.15 % above the optimal cost
+        #   (IPOPT and Opti's DAQP agreed on the lower one; seed 487 of the parity test).
+        # The generated step (codegen/hot.py) uses the same settings.
+        return common | {"daqp": {"primal_tol": 1e-8, "zero_tol": 1e-15}}
     if solver == "qrqp":
         return common | {"print_iter": False, "print_header": False, "max_iter": 200}
     return common

@@ -129,22 +129,25 @@ def _in_process(structure: MpcStructure, quick: bool):
             structure.acceleration_constraints, structure.n_slots, solver))
 
     out = [("daqp", "opti", opti("daqp")), ("osqp", "opti", opti("osqp")),
-           ("ipopt", "opti", opti("ipopt")), ("daqp", "condensed", low("daqp")),
+           ("ipopt", "opti", opti("ipopt")), ("daqp", "positions", low("daqp")),
            ("hpipm", "ocp", low("hpipm")), ("qrqp", "sparse", low("qrqp"))]
     return out[:3] if quick else out
 
 
-COMPILED = (("daqp", "condensed"), ("hpipm", "ocp"), ("osqp", "sparse"), ("qrqp", "sparse"))
+#: Compiled (solver, layout) pairs; the first is the default.
+COMPILED = (("daqp", "positions"), ("daqp", "condensed"), ("hpipm", "ocp"), ("osqp", "sparse"),
+            ("qrqp", "sparse"))
 
 
-def c_driver(structure: MpcStructure, calls, workdir: Path, rate: float = 1000.0):
+def c_driver(structure: MpcStructure, calls, workdir: Path, rate: float = 1000.0,
+             layout: str | None = None):
     """Replay the recorded steps in the standalone C driver; its summary numbers."""
     from ..codegen.build import build
     from ..codegen.driver import parse_summary, write_inputs
     from ..codegen.generate import generate
 
-    folder = workdir / f"{structure.solver}-N{structure.horizon}"
-    gen = generate(structure, folder)
+    folder = workdir / f"{structure.solver}-{layout}-N{structure.horizon}"
+    gen = generate(structure, folder, layout)
     build(gen, driver=True)
     params = np.array([pack_parameters(structure, s, d) for s, d in calls])
     write_inputs(folder / "inputs.bin", params)
@@ -174,10 +177,10 @@ def run_benchmark(out_dir: Path, horizons=HORIZONS, steps=STEPS, quick=False,
         for solver, layout in COMPILED[:1] if quick else COMPILED:
             st = MpcStructure(n, structure.velocity_constraints,
                               structure.acceleration_constraints, structure.n_slots, solver)
-            backend = cached_solver(st, cache, log)
+            backend = cached_solver(st, cache, log, layout)
             rows.append(_row("compiled", solver, layout, n,
                              *time_backend(backend, calls, reference)))
-            u0, ok, times = c_driver(st, calls, work)
+            u0, ok, times = c_driver(st, calls, work, layout=layout)
             worst = float(np.max(np.abs(u0[ok] - np.array(reference)[ok]), initial=0.0))
             rows.append(_row("c-driver", solver, layout, n, times[ok], int((~ok).sum()), worst))
             log(f"  {rows[-2]}\n  {rows[-1]}")
@@ -247,8 +250,26 @@ def write_outputs(rows: list[Row], out_dir: Path, steps: int) -> None:
         exp = f"{exps[key]:.2f}" if key in exps else "-"
         lines.append(f"| {key[0]} | {key[1]} | {key[2]} | " + " | ".join(vals)
                      + f" | {exp} | {fails} | {worst:.1e} |")
+    lines += speedups(cell, ns)
     (out_dir / "horizon.md").write_text("\n".join(lines) + "\n")
     _plot(rows, keys, out_dir / "horizon.png")
+
+
+def speedups(cell: dict, ns: list[int]) -> list[str]:
+    """Markdown lines: do-mpc's median over the default compiled step's, per N (same run)."""
+    solver, layout = COMPILED[0]
+    out = []
+    for backend in ("compiled", "c-driver"):
+        ratios = []
+        for n in ns:
+            ours, peer = cell.get((backend, solver, layout, n)), cell.get(("do-mpc", "ipopt",
+                                                                             "do-mpc", n))
+            if ours and peer and np.isfinite(ours.median_us) and np.isfinite(peer.median_us):
+                ratios.append(f"N={n}: {peer.median_us / ours.median_us:.0f}x")
+        if ratios:
+            out.append(f"- do-mpc (IPOPT) median / {backend} {solver} ({layout}) median: "
+                       + ", ".join(ratios))
+    return ["", "Speed-up against do-mpc, measured in the same run:", "", *out] if out else []
 
 
 def _plot(rows, keys, path: Path) -> None:
@@ -258,8 +279,8 @@ def _plot(rows, keys, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(9, 6))
-    # colour per solver, line style per backend: 15 series stay apart
-    solvers = list(dict.fromkeys(k[1] for k in keys))
+    # colour per solver and layout, line style per backend: the series stay apart
+    solvers = list(dict.fromkeys(k[1:] for k in keys))
     styles = {"compiled": "-", "c-driver": "--", "opti": ":", "do-mpc": (0, (5, 1, 1, 1))}
     for key in keys:
         pts = sorted((r.N, r.median_us) for r in rows
@@ -268,7 +289,7 @@ def _plot(rows, keys, path: Path) -> None:
             ns, ts = zip(*pts, strict=True)
             style = "-." if key[0] == "opti" and key[2] != "opti" else styles.get(key[0], "-")
             ax.plot(ns, ts, marker="o", ms=4, linestyle=style,
-                    color=f"C{solvers.index(key[1])}", label=" / ".join(key))
+                    color=f"C{solvers.index(key[1:]) % 10}", label=" / ".join(key))
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("horizon N")

@@ -22,6 +22,7 @@ import casadi as ca
 
 from ..mpc import MpcStructure
 from ..stagewise import DEFAULT_LAYOUT, solver_options
+from . import hot
 from .build import BuildError, build, find_compiler
 from .generate import FORMAT_VERSION, LIBRARY, generate
 from .load import CompiledMpc, LoadError, load
@@ -48,7 +49,7 @@ def structure_key(structure: MpcStructure, layout: str | None = None) -> str:
     blob = json.dumps({
         "structure": asdict(structure), "layout": layout,
         "options": solver_options(structure.solver), "casadi": ca.__version__,
-        "format": FORMAT_VERSION, "cc": find_compiler(),
+        "format": FORMAT_VERSION, "cc": find_compiler(), "glue": hot.template_hash(),
     }, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 

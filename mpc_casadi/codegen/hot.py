@@ -8,6 +8,7 @@ between calls. The result has the calling convention of CasADi-generated code
 
 from __future__ import annotations
 
+import hashlib
 import shutil
 from importlib import resources
 from pathlib import Path
@@ -18,11 +19,18 @@ from ..mpc import MpcSettings, MpcStructure
 from ..positions import PositionsProblem
 from ..stagewise import solver_options
 
-#: DAQP's primal feasibility tolerance, the in-process plugin's (see ``solver_options``).
-PRIMAL_TOL = solver_options("daqp")["daqp"]["primal_tol"]
+#: DAQP's settings that differ from its defaults, the in-process plugin's (``solver_options``
+#: says why).
+DAQP_SETTINGS = solver_options("daqp")["daqp"]
 
 #: C sources of a hot-started step, besides the driver (compiled together).
 SOURCES = ("mpc_qp.c", "hot_daqp.c")
+
+
+def template_hash() -> str:
+    """Hash of ``hot_daqp.c``: part of the cache key, so an edited glue is recompiled."""
+    text = (resources.files(__package__) / "hot_daqp.c").read_bytes()
+    return hashlib.sha256(text).hexdigest()[:16]
 
 
 def _array(sp: ca.Sparsity) -> str:
@@ -77,7 +85,8 @@ def write_sources(structure: MpcStructure, folder: Path) -> PositionsProblem:
     dims = {
         "MPC_NZ": problem.n_z, "MPC_NC": problem.n_g, "MPC_NP": problem.qp_data.size1_in(0),
         "MPC_NNZ_H": problem.qp_data.nnz_out(0), "MPC_NNZ_A": problem.qp_data.nnz_out(2),
-        "MPC_NSET": n_set, "MPC_PRIMAL_TOL": PRIMAL_TOL, "MPC_SZ_IW": sz_iw, "MPC_SZ_W": sz_w,
+        "MPC_NSET": n_set, "MPC_PRIMAL_TOL": DAQP_SETTINGS["primal_tol"],
+        "MPC_ZERO_TOL": DAQP_SETTINGS["zero_tol"], "MPC_SZ_IW": sz_iw, "MPC_SZ_W": sz_w,
         "MPC_SP_P": _array(ca.Sparsity.dense(problem.qp_data.size1_in(0), 1)),
         "MPC_SP_U": _array(ca.Sparsity.dense(2, n)),
         "MPC_SP_X": _array(ca.Sparsity.dense(2, n + 1)),

@@ -33,7 +33,7 @@ typedef struct {
   casadi_real key[MPC_NSET];       /* the settings R^-1 was formed for */
   int row_start[MPC_NZ], row_end[MPC_NZ]; /* packed rows of R^-1: offset, last nonzero */
   int ready;
-  int iterations, cold_starts; /* of the last call */
+  int iterations, cold_starts, hot_flag; /* of the last call */
   casadi_int iw[MPC_SZ_IW + 1];
   casadi_real w[MPC_SZ_W + 1];
 } Memory;
@@ -93,8 +93,10 @@ static void form_m(Memory* m) {
   }
 }
 
+/* Empty working set. Zero rows stay IMMUTABLE (ignored): their d is not formed. */
 static void cold(DAQPWorkspace* w) {
-  for (int i = 0; i < MPC_NC; i++) w->sense[i] = 0;
+  for (int i = 0; i < MPC_NC; i++)
+    if (!(w->sense[i] & IMMUTABLE)) w->sense[i] = 0;
   reset_daqp_workspace(w);
 }
 
@@ -106,11 +108,13 @@ static int setup(Memory* m, const casadi_real* p) {
   m->work.settings = NULL;
   allocate_daqp_settings(&m->work);
   m->work.settings->primal_tol = MPC_PRIMAL_TOL;
+  m->work.settings->zero_tol = MPC_ZERO_TOL;
   allocate_daqp_workspace(&m->work, MPC_NZ, 0);
   int flag = setup_daqp_ldp(&m->work, &m->qp); /* allocates M, R^-1, v, d, sense */
   free(A0);
   m->qp.A = NULL;
   if (flag < 0) return 0;
+  for (int i = 0; i < MPC_NC; i++) m->work.scaling[i] = 1; /* zero rows are never normalized */
   memcpy(m->key, p, sizeof(m->key));
   index_rinv(m);
   return 1;
@@ -150,6 +154,7 @@ int mpc_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_
   if (activate_constraints(dw) < 0) { cold(dw); m->cold_starts = 1; }
   int flag = daqp_ldp(dw);
   m->iterations = dw->iterations;
+  m->hot_flag = flag;
   if (flag < 0) {
     cold(dw);
     m->cold_starts++;
@@ -210,9 +215,10 @@ void mpc_step_release(int mem) {
   if (mem >= 0 && mem < MAX_MEM) in_use[mem] = 0;
 }
 void mpc_step_incref(void) {}
-/* DAQP iterations and cold restarts of the last call on this memory slot. */
-int mpc_step_stats(int mem, int* iterations, int* cold_starts) {
+/* DAQP iterations, cold restarts and DAQP's exit flag from the hot start, last call. */
+int mpc_step_stats(int mem, int* iterations, int* cold_starts, int* hot_flag) {
   if (mem < 0 || mem >= MAX_MEM || !pool[mem]) return 1;
+  *hot_flag = pool[mem]->hot_flag;
   *iterations = pool[mem]->iterations;
   *cold_starts = pool[mem]->cold_starts;
   return 0;
