@@ -32,6 +32,7 @@ typedef struct {
   casadi_real hd[MPC_NZ * MPC_NZ]; /* dense H, what DAQP factorizes */
   casadi_real key[MPC_NSET];       /* the settings R^-1 was formed for */
   int row_start[MPC_NZ], row_end[MPC_NZ]; /* packed rows of R^-1: offset, last nonzero */
+  int row_ptr[MPC_NC + 1], row_col[MPC_NNZ_A], row_el[MPC_NNZ_A]; /* A by rows */
   int ready;
   int iterations, cold_starts, hot_flag; /* of the last call */
   casadi_int iw[MPC_SZ_IW + 1];
@@ -70,27 +71,68 @@ static int factorize(Memory* m) {
   densify_h(m);
   if (update_Rinv(&m->work) < 0) return 0;
   index_rinv(m);
+  memset(m->work.M, 0, sizeof(c_float) * MPC_NZ * MPC_NC); /* row spans may have changed */
   return 1;
 }
 
-/* M = A R^-1, row-major (DAQP's layout), from the columns of A. */
-static void form_m(Memory* m) {
+/* A by rows: the columns and nonzeros of each row (A's pattern is fixed). */
+static void index_rows(Memory* m) {
   const casadi_int* sp = mpc_qp_data_sparsity_out(2);
   const casadi_int *colind = sp + 2, *row = sp + 3 + MPC_NZ;
-  DAQPWorkspace* w = &m->work;
-  memset(w->M, 0, sizeof(c_float) * MPC_NZ * MPC_NC);
-  for (int j = 0; j < MPC_NZ; j++) {
+  int count[MPC_NC + 1] = {0};
+  for (int el = 0; el < MPC_NNZ_A; el++) count[row[el] + 1]++;
+  for (int k = 0; k < MPC_NC; k++) m->row_ptr[k + 1] = m->row_ptr[k] + count[k + 1];
+  for (int k = 0; k < MPC_NC; k++) count[k] = m->row_ptr[k];
+  for (int j = 0; j < MPC_NZ; j++)
     for (casadi_int el = colind[j]; el < colind[j + 1]; el++) {
-      c_float* mk = w->M + row[el] * MPC_NZ;
-      const c_float a = m->a[el];
+      const int at = count[row[el]]++;
+      m->row_col[at] = j;
+      m->row_el[at] = (int)el;
+    }
+}
+
+/* DAQP's least-distance data in one pass over the rows (what update_M, normalize_M and
+ * update_d do densely): M_k = A_k R^-1 from the short rows of A, scaled to unit norm,
+ * and d_k = b_k scaling_k + M_k v. Entries of M outside a row's span stay zero. */
+static void form_ldp(Memory* m) {
+  DAQPWorkspace* w = &m->work;
+  for (int k = 0; k < MPC_NC; k++) {
+    c_float* mk = w->M + k * MPC_NZ;
+    int lo = MPC_NZ, hi = -1;
+    for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++) {
+      const int j = m->row_col[at];
+      if (j < lo) lo = j;
+      if (m->row_end[j] > hi) hi = m->row_end[j];
+    }
+    if (hi < lo) { w->sense[k] = IMMUTABLE; continue; } /* no entries at all */
+    memset(mk + lo, 0, sizeof(c_float) * (hi - lo + 1));
+    for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++) {
+      const int j = m->row_col[at];
+      const c_float a = m->a[m->row_el[at]];
       if (w->Rinv) {
         const c_float* rj = w->Rinv + m->row_start[j] - j;
         for (int c = j; c <= m->row_end[j]; c++) mk[c] += a * rj[c];
       } else {
-        mk[j] = a * w->RinvD[j]; /* diagonal H: DAQP keeps R^-1 as a vector */
+        mk[j] += a * w->RinvD[j]; /* diagonal H: DAQP keeps R^-1 as a vector */
       }
     }
+    c_float norm2 = 0;
+    for (int c = lo; c <= hi; c++) norm2 += mk[c] * mk[c];
+    if (norm2 < w->settings->zero_tol) { /* an unused slot: ignored, as normalize_M does */
+      w->sense[k] = IMMUTABLE;
+      continue;
+    }
+    const c_float s = 1 / sqrt(norm2);
+    c_float mv = 0;
+    for (int c = lo; c <= hi; c++) {
+      mk[c] *= s;
+      mv += mk[c] * w->v[c];
+    }
+    w->scaling[k] = s;
+    w->dupper[k] = m->ub[k] * s + mv;
+    w->dlower[k] = m->lb[k] * s + mv;
   }
+  w->reuse_ind = 0;
 }
 
 /* Empty working set. Zero rows stay IMMUTABLE (ignored): their d is not formed. */
@@ -117,6 +159,8 @@ static int setup(Memory* m, const casadi_real* p) {
   for (int i = 0; i < MPC_NC; i++) m->work.scaling[i] = 1; /* zero rows are never normalized */
   memcpy(m->key, p, sizeof(m->key));
   index_rinv(m);
+  index_rows(m);
+  memset(m->work.M, 0, sizeof(c_float) * MPC_NZ * MPC_NC);
   return 1;
 }
 
@@ -141,14 +185,12 @@ int mpc_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_
     if (!factorize(m)) { m->ready = 0; return 5; }
   }
   DAQPWorkspace* dw = &m->work;
-  form_m(m);
   int guess[MPC_NC];
   for (int i = 0; i < MPC_NC; i++) /* zero rows (IMMUTABLE) of the last step may be real now */
     guess[i] = dw->sense[shift[i]] & IMMUTABLE ? 0 : dw->sense[shift[i]];
   memcpy(dw->sense, guess, sizeof(guess));
-  normalize_M(dw);  /* unit rows; zero rows (unused slots) are ignored */
-  update_v(m->f, dw, UPDATE_v);
-  update_d(dw);
+  update_v(m->f, dw, UPDATE_v); /* v = R^-T f */
+  form_ldp(m);
   reset_daqp_workspace(dw);
   m->cold_starts = 0;
   if (activate_constraints(dw) < 0) { cold(dw); m->cold_starts = 1; }
@@ -168,6 +210,11 @@ int mpc_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_
   ldp2qp_solution(dw);
   const casadi_real* ra[2] = {p, dw->x};
   if (mpc_recover(ra, res, m->iw, m->w, 0)) return 4;
+  for (int i = 0; i < 3; i++) { /* never a non-finite answer under exit flag 0 */
+    const casadi_int* sp = mpc_step_sparsity_out(i);
+    for (casadi_int k = 0; res[i] && k < sp[0] * sp[1]; k++)
+      if (!isfinite(res[i][k])) return 6;
+  }
   return 0;
 }
 
