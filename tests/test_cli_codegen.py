@@ -71,3 +71,15 @@ def test_bench_horizon_quick_writes_csv_table_and_plot(tmp_path):
     assert all(int(r["steps"]) + int(r["failures"]) == 40 for r in rows)
     assert (tmp_path / "horizon.md").read_text().startswith("# Loop time against horizon")
     assert (tmp_path / "horizon.png").stat().st_size > 0
+
+
+def test_bench_accuracy_quick_bounds_the_default_solver(tmp_path):
+    assert main(["bench", "accuracy", "--quick", "--out", str(tmp_path)]) == 0
+    with open(tmp_path / "accuracy.csv") as f:
+        rows = list(csv.DictReader(f))
+    default = [r for r in rows if r["backend"].startswith("compiled daqp")]
+    assert len(default) == 4 and all(int(r["failures"]) == 0 for r in default)
+    # the documented bound (docs/codegen.md): 1e-4 with active slacks, 1e-6 without
+    for r in default:
+        assert float(r["max_violation"]) <= (1e-4 if r["slack"] == "True" else 1e-6)
+    assert (tmp_path / "accuracy.md").read_text().startswith("# Accuracy against IPOPT")

@@ -13,9 +13,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from mpc_casadi.bench import problems as problems_
+from mpc_casadi.bench.problems import random_problem
 from mpc_casadi.model import wheel_matrix
-from mpc_casadi.mpc import MpcSettings, MpcStructure, OptiMpc, StepData, pack_parameters
-from mpc_casadi.stagewise import StagewiseMpc, StagewiseProblem
+from mpc_casadi.mpc import MpcSettings, MpcStructure, OptiMpc, StepData
+from mpc_casadi.stagewise import StagewiseMpc
 
 SETTINGS = MpcSettings()
 TOL = 1e-6
@@ -40,34 +42,6 @@ def lowlevel(n: int, m: int, solver: str, layout: str | None, accel: bool = True
     return StagewiseMpc(MpcStructure(n, velocity, accel, m, solver), layout=layout)
 
 
-def random_problem(seed: int, n: int, m: int, violated: bool, far: bool) -> StepData:
-    """Feasible by construction: u = 0 from step 1 on, with s = 1, meets every constraint.
-
-    ``violated``: the relaxable margin of each half-plane is already crossed at xi(k), so
-    the slacks must be active. ``far``: the reference runs away faster than the robot can
-    drive, so the wheel-speed bounds are active.
-    """
-    rng = np.random.default_rng(seed)
-    xi0 = rng.uniform(-5, 5, 2)
-    direction = rng.normal(size=2)
-    direction /= np.linalg.norm(direction)
-    speed = rng.uniform(0.8, 1.5) if far else rng.uniform(0.0, 0.4)
-    t = np.arange(n + 1) * SETTINGS.tau
-    ref = xi0 + np.outer(t * speed + (2.0 if far else 0.2), direction)
-    theta = rng.uniform(-np.pi, np.pi, n)
-    # |u_last| <= du_max keeps u(k) = 0 reachable; small enough to respect the wheel bounds
-    u_last = rng.uniform(-0.5, 0.5, 2) * SETTINGS.du_max
-    h = rng.normal(size=(m, n + 1, 2)) + (2.0 * direction if violated else 0.0)
-    h /= np.linalg.norm(h, axis=2, keepdims=True)
-    dl = rng.uniform(0.1, 0.5, (m, n + 1))
-    # Worst drift of P while braking from u_last: below 0.05 m, so a 0.06 m buffer suffices.
-    if violated:
-        l = np.einsum("jik,k->ji", h, xi0) + 0.06 + dl * rng.uniform(0.0, 0.6, (m, n + 1))
-    else:
-        l = np.einsum("jik,k->ji", h, xi0) + 0.06 + dl + rng.uniform(0.0, 1.0, (m, n + 1))
-    return StepData(xi0, ref, theta, u_last, h, l, dl)
-
-
 def wheel_bound_active(data: StepData, u: np.ndarray) -> bool:
     s = SETTINGS
     w = np.einsum("nij,nj->ni", wheel_matrix(data.theta, s.epsilon, s.wheel_radius,
@@ -80,24 +54,9 @@ problems = st.builds(
     violated=st.booleans(), far=st.booleans())
 
 
-@cache
-def evaluator(n: int, m: int, accel: bool, velocity: str) -> StagewiseProblem:
-    """A neutral judge: the sparse layout's constraints and cost, evaluated on any answer."""
-    return StagewiseProblem(MpcStructure(n, velocity, accel, m, "daqp"), layout="sparse")
-
-
 def violation_and_cost(data: StepData, res, accel: bool = True,
                        velocity: str = "linear") -> tuple[float, float]:
-    n, m = res.u.shape[0], res.slack.size
-    prob = evaluator(n, m, accel, velocity)
-    p = pack_parameters(prob.structure, SETTINGS, data)
-    lbx, ubx, lbg, ubg = (np.asarray(v).ravel() for v in prob.bounds(p))
-    w = np.concatenate([np.hstack([res.u, res.xi[1:]]).ravel(), res.slack])
-    g, cost = prob.constraint_function(w, p)
-    g = np.asarray(g).ravel()
-    viol = max(np.max(lbg - g, initial=0), np.max(g - ubg, initial=0),
-               np.max(lbx - w, initial=0), np.max(w - ubx, initial=0))
-    return float(viol), float(cost)
+    return problems_.violation_and_cost(data, res, SETTINGS, accel, velocity)
 
 
 # With s_p = 1e9 an active slack makes the KKT system ill-conditioned (multipliers ~1e9):

@@ -6,6 +6,7 @@ Each kind is a module with ``main(out_dir: Path, quick: bool = False) -> None`` 
 
 #: Benchmark kind -> module implementing it.
 BENCHMARKS: dict[str, str] = {
+    "accuracy": "mpc_casadi.bench.accuracy",
     "avoidance": "mpc_casadi.bench.avoidance",
     "horizon": "mpc_casadi.bench.horizon",
     "perception": "mpc_casadi.bench.perception",
