@@ -57,7 +57,9 @@ def solver_options(solver: str) -> dict:
     if solver == "hpipm":
         # ``inf`` replaces infinite bounds; the OCP layout works relative to xi(k), so every
         # real bound is far below it. The default 1e8 stalls the IPM at its iteration limit.
-        tol = 1e-8
+        # Residuals of 1e-8 missed u(k) by 1.2e-6 with a barely active slack (1.5e-9);
+        # 1e-10 is out of reach on some problems.
+        tol = 1e-9
         return common | {"inf": 1e3, "hpipm": {
             "mode": "robust", "iter_max": 100, "res_g_max": tol, "res_b_max": tol,
             "res_d_max": tol, "res_m_max": tol}}
