@@ -143,6 +143,10 @@ static void cold(DAQPWorkspace* w) {
 }
 
 static int setup(Memory* m, const casadi_real* p) {
+  if (m->work.lam) { /* a slot whose factorization failed before: start it afresh */
+    free_daqp_ldp(&m->work);
+    free_daqp_workspace(&m->work);
+  }
   casadi_real* A0 = calloc((size_t)MPC_NZ * MPC_NC, sizeof(casadi_real));
   if (!A0) return 0;
   m->qp = (DAQPProblem){MPC_NZ, MPC_NC, 0, m->hd, m->f, A0, m->ub, m->lb, NULL};
