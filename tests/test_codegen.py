@@ -205,3 +205,15 @@ def test_unused_slots_come_back_when_filled(compiled):
         np.testing.assert_allclose(got.u, same.u, atol=1e-6, rtol=0)
     assert np.all(compiled.solve(SETTINGS, full).slack > 1e-3)
     assert np.all(compiled.solve(SETTINGS, empty).slack < 1e-9)
+
+
+def test_weights_without_a_positive_definite_hessian_fail_cleanly(compiled):
+    """q = r = s = 0 leaves the positions unweighted: DAQP cannot factorize, the step says
+    so (no answer), and the next step with proper weights is solved as in-process."""
+    data = random_problem(5, N, M, False, False)
+    flat = dataclasses.replace(SETTINGS, q=0.0, r=0.0, s=0.0)
+    assert not compiled.solve(flat, data).success
+    got = compiled.solve(SETTINGS, data)
+    same = lowlevel(N, M, "daqp", None).solve(SETTINGS, data)
+    assert got.success
+    np.testing.assert_allclose(got.u[0], same.u[0], atol=1e-6, rtol=0)
