@@ -21,6 +21,7 @@ from __future__ import annotations
 import casadi as ca
 
 from .mpc import MpcStructure, _unpack_symbolic, parameter_size, wheel_matrix_symbolic
+from .stagewise import _u_ref
 
 #: Bounds standing in for "no bound" (DAQP's own infinity is 1e30).
 BIG = 1e30
@@ -57,8 +58,7 @@ class PositionsProblem:
         for i in range(1, n + 1):
             cost += (P["s"] if i == n else P["q"]) * ca.sumsqr(xi[i] - ref[i])
         for i in range(n):
-            u_ref = P["feedforward"] * (ref[i + 1] - ref[i]) / tau
-            cost += P["r"] * ca.sumsqr(u[i] - u_ref)
+            cost += P["r"] * ca.sumsqr(u[i] - _u_ref(P, i))
         if m:
             cost += P["slack_weight"] * ca.sumsqr(s)
 
