@@ -26,6 +26,11 @@ from .stagewise import _u_ref
 #: Bounds standing in for "no bound" (DAQP's own infinity is 1e30).
 BIG = 1e30
 
+#: Newton steps on the KKT system of the solver's working set after each solve. With
+#: s_p = 1e9 and an active slack, DAQP's least-distance form leaves u(k) up to ~1e-6 off;
+#: one step restores ~1e-13, the second is a margin. The generated step does the same.
+REFINE_STEPS = 2
+
 
 class PositionsProblem:
     """QP data ``p -> (H, f, A, lb, ub)`` and the answer ``(p, z) -> (U, X, S)``.
@@ -106,10 +111,28 @@ class PositionsProblem:
             ["p", "z"], ["U", "X", "S"], {"cse": True})
 
     def to_function(self, name: str = "mpc_step") -> ca.Function:
-        """``p -> (U (2, N), X (2, N+1), S (m,))`` solved in-process by ``casadi.conic``."""
+        """``p -> (U (2, N), X (2, N+1), S (m,))`` solved in-process by ``casadi.conic``.
+
+        The solver's answer is refined (:data:`REFINE_STEPS`) on the KKT system of the
+        rows its multipliers mark active, solved by CasADi's sparse QR.
+        """
         shapes = {"h": self.qp_data.sparsity_out(0), "a": self.qp_data.sparsity_out(2)}
         qp = ca.conic("mpc_qp", self.solver, shapes, self.options)
         p = ca.MX.sym("p", self.qp_data.size1_in(0))
         h, f, a, lb, ub = self.qp_data(p)
-        z = qp(h=h, g=f, a=a, lba=lb, uba=ub)["x"]
+        sol = qp(h=h, g=f, a=a, lba=lb, uba=ub)
+        z, lam = sol["x"], sol["lam_a"]
+        active = lam != 0
+        bound = ca.if_else(lam > 0, ub, lb)  # elementwise on same-shaped vectors
+        # Active rows as equalities, inactive rows as lam_i = 0.
+        kkt = ca.blockcat([[h, a.T], [ca.diag(active) @ a, -ca.diag(1 - active)]])
+        rhs = ca.vertcat(-f, active * bound)
+        x = ca.vertcat(z, lam)
+        for _ in range(REFINE_STEPS):
+            x = x + ca.solve(kkt, rhs - kkt @ x, "qr")
+        refined = x[:self.n_z]
+        # Keep the solver's answer should the system be singular (it is not at an optimum
+        # with independent active rows, which DAQP keeps).
+        ok = ca.sum1(ca.fabs(refined - z)) <= 1e-3  # False for NaN, unlike mmax
+        z = ca.if_else(ok, refined, z)
         return ca.Function(name, [p], list(self.recover(p, z)), ["p"], ["U", "X", "S"])

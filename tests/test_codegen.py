@@ -56,6 +56,20 @@ def test_compiled_agrees_with_in_process(compiled, seed, violated, far):
                                    *violation_and_cost(data, ref))
 
 
+@given(seed=st.integers(0, 2**32 - 1), far=st.booleans())
+@settings(max_examples=25)
+def test_refined_answers_with_active_slacks_meet_the_constraints(compiled, seed, far):
+    """With s_p = 1e9 DAQP alone missed rows by up to 3e-5 and u(k) by up to 2.5e-6 (seed
+    27071); the refinement on its working set makes both answers exact to rounding."""
+    data = random_problem(seed, N, M, True, far)
+    got = compiled.solve(SETTINGS, data)
+    same = lowlevel(N, M, "daqp", None).solve(SETTINGS, data)
+    assert got.success and same.success and np.any(got.slack > 1e-3)
+    assert violation_and_cost(data, got)[0] <= 1e-9
+    assert violation_and_cost(data, same)[0] <= 1e-9
+    np.testing.assert_allclose(got.u[0], same.u[0], atol=1e-9, rtol=0)
+
+
 def test_parity_covers_active_slacks_and_wheel_bounds(compiled):
     slack = [compiled.solve(SETTINGS, random_problem(s, N, M, True, False)).slack
              for s in range(10)]

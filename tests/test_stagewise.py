@@ -73,7 +73,8 @@ def test_daqp_layouts_agree_with_opti(layout, problem):
     got = lowlevel(problem["n"], problem["m"], "daqp", layout).solve(SETTINGS, data)
     assert got.success  # every problem is feasible; Opti's DAQP does fail on a few
     viol, cost = violation_and_cost(data, got)
-    assert viol <= violation_tol(got.slack)
+    # The positions layout refines its answer on the KKT system of DAQP's working set.
+    assert viol <= (TOL if layout == "positions" else violation_tol(got.slack))
     if not ref.success:
         return
     viol_ref, cost_ref = violation_and_cost(data, ref)

@@ -24,7 +24,7 @@ FUNCTION = "mpc_step"
 LIBRARY = "libmpc_step.so"
 DRIVER = "mpc_driver"
 #: Bumped whenever the generated folder's content changes for the same structure.
-FORMAT_VERSION = 5
+FORMAT_VERSION = 6
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,8 @@
  *   - R^-1 (DAQP's Cholesky of H) is redone only when the settings block of p changes;
  *   - M = A R^-1 is formed from the sparse columns of A (O(nnz(A) N)), not densely;
  *   - the working set of the previous step is the starting guess (hot start), with a
- *     cold restart when DAQP does not converge from it.
+ *     cold restart when DAQP does not converge from it;
+ *   - DAQP's answer is refined on the KKT system of its working set (see refine).
  * It exposes the calling convention of CasADi-generated code, so casadi.external and
  * the real-time driver load it like any generated function. mpc_step_dims.h (generated)
  * gives the sizes and the sparsity patterns of the inputs and outputs.
@@ -33,6 +34,7 @@ typedef struct {
   casadi_real key[MPC_NSET];       /* the settings R^-1 was formed for */
   int row_start[MPC_NZ], row_end[MPC_NZ]; /* packed rows of R^-1: offset, last nonzero */
   int row_ptr[MPC_NC + 1], row_col[MPC_NNZ_A], row_el[MPC_NNZ_A]; /* A by rows */
+  int span_lo[MPC_NC], span_hi[MPC_NC]; /* the columns where a row of M is not zero */
   int ready;
   int iterations, cold_starts, hot_flag; /* of the last call */
   casadi_int iw[MPC_SZ_IW + 1];
@@ -104,6 +106,8 @@ static void form_ldp(Memory* m) {
       if (j < lo) lo = j;
       if (m->row_end[j] > hi) hi = m->row_end[j];
     }
+    m->span_lo[k] = lo;
+    m->span_hi[k] = hi;
     if (hi < lo) { w->sense[k] = IMMUTABLE; continue; } /* no entries at all */
     memset(mk + lo, 0, sizeof(c_float) * (hi - lo + 1));
     for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++) {
@@ -133,6 +137,108 @@ static void form_ldp(Memory* m) {
     w->dlower[k] = m->lb[k] * s + mv;
   }
   w->reuse_ind = 0;
+}
+
+/* x <- R^-T x, with DAQP's R^-1 (packed upper triangular rows, or a diagonal). */
+static void rinv_t(const Memory* m, c_float* x) {
+  const DAQPWorkspace* w = &m->work;
+  if (!w->Rinv) {
+    for (int j = 0; j < MPC_NZ; j++) x[j] *= w->RinvD[j];
+    return;
+  }
+  c_float y[MPC_NZ] = {0};
+  for (int i = 0; i < MPC_NZ; i++) {
+    const c_float* ri = w->Rinv + m->row_start[i] - i;
+    for (int j = i; j <= m->row_end[i]; j++) y[j] += ri[j] * x[i];
+  }
+  memcpy(x, y, sizeof(y));
+}
+
+/* x <- R^-1 x (in place: row i reads only x_i..x_n, which are not yet overwritten). */
+static void rinv(const Memory* m, c_float* x) {
+  const DAQPWorkspace* w = &m->work;
+  for (int i = 0; i < MPC_NZ; i++) {
+    if (!w->Rinv) { x[i] *= w->RinvD[i]; continue; }
+    const c_float* ri = w->Rinv + m->row_start[i] - i;
+    c_float sum = 0;
+    for (int j = i; j <= m->row_end[i]; j++) sum += ri[j] * x[j];
+    x[i] = sum;
+  }
+}
+
+/* KKT residuals of (x, lam) on the working set W, from the unscaled QP data:
+ * g = R^-T (H x + f + A_W' lam) and r_i = s_k (b_k - A_k x) for k = W_i, both in DAQP's
+ * least-distance units. Returns the largest of them. */
+static c_float residual(const Memory* m, c_float* g, c_float* r) {
+  const DAQPWorkspace* w = &m->work;
+  const casadi_int* sp = mpc_qp_data_sparsity_out(0);
+  const casadi_int *colind = sp + 2, *row = sp + 3 + MPC_NZ;
+  memcpy(g, m->f, sizeof(c_float) * MPC_NZ);
+  for (int j = 0; j < MPC_NZ; j++)
+    for (casadi_int el = colind[j]; el < colind[j + 1]; el++) g[row[el]] += m->h[el] * w->x[j];
+  c_float worst = 0;
+  for (int i = 0; i < w->n_active; i++) {
+    const int k = w->WS[i];
+    c_float ax = 0;
+    for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++) {
+      const c_float a = m->a[m->row_el[at]];
+      g[m->row_col[at]] += a * w->lam_star[i];
+      ax += a * w->x[m->row_col[at]];
+    }
+    r[i] = w->scaling[k] * ((w->sense[k] & LOWER ? m->lb[k] : m->ub[k]) - ax);
+    if (!(fabs(r[i]) <= worst)) worst = fabs(r[i]); /* NaN propagates as the worst */
+  }
+  rinv_t(m, g);
+  for (int j = 0; j < MPC_NZ; j++)
+    if (!(fabs(g[j]) <= worst)) worst = fabs(g[j]);
+  return worst;
+}
+
+/* Iterative refinement of DAQP's answer on the KKT system of its working set W.
+ * With s_p = 1e9 the slack columns of M are ~1e-5 of the others, and DAQP's answer can
+ * be ~1e-6 off u(k) when a slack is active: the least-distance form is ill-conditioned
+ * where the QP is only badly scaled. A Newton step on the QP's own residuals, solved
+ * with DAQP's factors (R^-1 and the LDL' of M_W M_W'), recovers the digits:
+ *   S dmu = -M_W g - r,  dx = -R^-1 (g + M_W' dmu),  dlam_k = s_k dmu_k.
+ * A step that doubles the residual is undone (a smaller rise is the rounding floor of the
+ * ~1e9 multipliers, not divergence). */
+static void refine(Memory* m) {
+  DAQPWorkspace* w = &m->work;
+  const int na = w->n_active;
+  c_float g[MPC_NZ], r[MPC_NC + 1], mu[MPC_NC + 1];
+  c_float kept_x[MPC_NZ], kept_lam[MPC_NC + 1], lowest = INFINITY;
+  for (int step = 0;; step++) {
+    const c_float now = residual(m, g, r);
+    if (!(now < 2 * lowest)) { /* diverging (or not finite): back to the last step */
+      memcpy(w->x, kept_x, sizeof(kept_x));
+      memcpy(w->lam_star, kept_lam, sizeof(c_float) * na);
+      return;
+    }
+    if (now < lowest) lowest = now; /* near the rounding floor the residual jitters */
+    memcpy(kept_x, w->x, sizeof(kept_x));
+    memcpy(kept_lam, w->lam_star, sizeof(c_float) * na);
+    if (step == MPC_REFINE_STEPS || now == 0) return;
+    for (int i = 0; i < na; i++) { /* forward: L y = -M_W g - r, then y / D */
+      const int k = w->WS[i];
+      const c_float* mk = w->M + k * MPC_NZ;
+      c_float sum = -r[i];
+      for (int c = m->span_lo[k]; c <= m->span_hi[k]; c++) sum -= mk[c] * g[c];
+      const c_float* li = w->L + ARSUM(i);
+      for (int j = 0; j < i; j++) sum -= li[j] * mu[j];
+      mu[i] = sum;
+    }
+    for (int i = 0; i < na; i++) mu[i] /= w->D[i];
+    for (int i = na - 1; i >= 0; i--) /* backward: L' mu = y */
+      for (int j = i + 1; j < na; j++) mu[i] -= w->L[ARSUM(j) + i] * mu[j];
+    for (int i = 0; i < na; i++) {
+      const int k = w->WS[i];
+      const c_float* mk = w->M + k * MPC_NZ;
+      for (int c = m->span_lo[k]; c <= m->span_hi[k]; c++) g[c] += mk[c] * mu[i];
+      w->lam_star[i] += w->scaling[k] * mu[i];
+    }
+    rinv(m, g);
+    for (int j = 0; j < MPC_NZ; j++) w->x[j] -= g[j];
+  }
 }
 
 /* Empty working set. Zero rows stay IMMUTABLE (ignored): their d is not formed. */
@@ -212,6 +318,7 @@ int mpc_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_
     return 1;
   }
   ldp2qp_solution(dw);
+  refine(m);
   const casadi_real* ra[2] = {p, dw->x};
   if (mpc_recover(ra, res, m->iw, m->w, 0)) return 4;
   for (int i = 0; i < 3; i++) { /* never a non-finite answer under exit flag 0 */
