@@ -72,6 +72,10 @@ const casadi_int* mpc_step_sparsity_out(casadi_int i);
 def write_sources(structure: MpcStructure, folder: Path) -> PositionsProblem:
     """Write ``mpc_qp.c/.h``, ``hot_daqp.c``, ``mpc_step.h`` and ``mpc_step_dims.h``."""
     problem = PositionsProblem(structure)
+    rows, cols = problem.qp_data.sparsity_out(0).get_triplet()
+    if any(abs(i - j) > 1 for i, j in zip(rows, cols, strict=True)):
+        # hot_daqp.c applies R^-1 as a bidiagonal solve
+        raise ValueError("the positions layout's Hessian is not tridiagonal")
     cg = ca.CodeGenerator("mpc_qp.c", {"with_header": True})
     cg.add(problem.qp_data)
     cg.add(problem.recover)

@@ -4,7 +4,9 @@
  * and the answer, (p, z) -> (U, X, S). This file keeps one DAQP workspace per memory
  * slot between calls, which CasADi's DAQP plugin rebuilds on every call:
  *   - R^-1 (DAQP's Cholesky of H) is redone only when the settings block of p changes;
- *   - M = A R^-1 is formed from the sparse columns of A (O(nnz(A) N)), not densely;
+ *   - M = A R^-1 is never formed whole: DAQP's loop runs here (ldp) with the search for
+ *     a violated row done on the sparse rows of A, M_k u = s_k A_k (R^-1 u), so only the
+ *     rows of the working set are formed (form_row), from the sparse rows of A;
  *   - the working set of the previous step is the starting guess (hot start), with a
  *     cold restart when DAQP does not converge from it;
  *   - DAQP's answer is refined on the KKT system of its working set (see refine).
@@ -33,13 +35,19 @@ typedef struct {
   casadi_real hd[MPC_NZ * MPC_NZ]; /* dense H, what DAQP factorizes */
   casadi_real key[MPC_NSET];       /* the settings R^-1 was formed for */
   int row_start[MPC_NZ], row_end[MPC_NZ]; /* packed rows of R^-1: offset, last nonzero */
+  casadi_real r_diag[MPC_NZ], r_super[MPC_NZ]; /* R itself: H is tridiagonal, R bidiagonal */
   int row_ptr[MPC_NC + 1], row_col[MPC_NNZ_A], row_el[MPC_NNZ_A]; /* A by rows */
   int span_lo[MPC_NC], span_hi[MPC_NC]; /* the columns where a row of M is not zero */
+  casadi_real hinv[MPC_NZ * MPC_NZ];     /* H^-1 = R^-1 R^-T, for the norms of M's rows */
+  char formed[MPC_NC];                   /* row k of M is formed for this step */
   int ready;
   int iterations, cold_starts, hot_flag; /* of the last call */
   casadi_int iw[MPC_SZ_IW + 1];
   casadi_real w[MPC_SZ_W + 1];
 } Memory;
+
+static void index_spans(Memory* m);
+static void form_hinv(Memory* m);
 
 static Memory* pool[MAX_MEM];
 /* Row r now is row shift[r] of the last step one stage later: its state is the guess. */
@@ -59,13 +67,21 @@ static void densify_h(Memory* m) {
 /* Where the packed rows of R^-1 start and end. */
 static void index_rinv(Memory* m) {
   /* Rows of R^-1 end early: H is block diagonal (x, y, slacks). */
+  const DAQPWorkspace* w = &m->work;
   for (int i = 0, off = 0; i < MPC_NZ; off += MPC_NZ - i, i++) {
     m->row_start[i] = off;
     m->row_end[i] = i;
-    if (m->work.Rinv)
+    if (w->Rinv)
       for (int j = MPC_NZ - 1; j > i; j--)
-        if (m->work.Rinv[off + j - i] != 0) { m->row_end[i] = j; break; }
+        if (w->Rinv[off + j - i] != 0) { m->row_end[i] = j; break; }
   }
+  /* R from R^-1: r_ii = 1 / (R^-1)_ii and, R being bidiagonal, (R^-1)_{i,i+1} =
+   * -r_{i,i+1} / (r_ii r_{i+1,i+1}). Applying R^-1 and R^-T is then O(n), not O(n^2). */
+  for (int i = 0; i < MPC_NZ; i++)
+    m->r_diag[i] = 1 / (w->Rinv ? w->Rinv[m->row_start[i]] : w->RinvD[i]);
+  for (int i = 0; i < MPC_NZ; i++)
+    m->r_super[i] = w->Rinv && i + 1 < MPC_NZ
+        ? -w->Rinv[m->row_start[i] + 1] * m->r_diag[i] * m->r_diag[i + 1] : 0;
 }
 
 /* DAQP's own factorization of the new H. */
@@ -73,6 +89,8 @@ static int factorize(Memory* m) {
   densify_h(m);
   if (update_Rinv(&m->work) < 0) return 0;
   index_rinv(m);
+  index_spans(m);
+  form_hinv(m);
   memset(m->work.M, 0, sizeof(c_float) * MPC_NZ * MPC_NC); /* row spans may have changed */
   return 1;
 }
@@ -93,13 +111,21 @@ static void index_rows(Memory* m) {
     }
 }
 
-/* DAQP's least-distance data in one pass over the rows (what update_M, normalize_M and
- * update_d do densely): M_k = A_k R^-1 from the short rows of A, scaled to unit norm,
- * and d_k = b_k scaling_k + M_k v. Entries of M outside a row's span stay zero. */
-static void form_ldp(Memory* m) {
-  DAQPWorkspace* w = &m->work;
+/* x <- R^-T x: forward substitution with the bidiagonal R' (O(n)). */
+static void rinv_t(const Memory* m, c_float* x) {
+  x[0] /= m->r_diag[0];
+  for (int i = 1; i < MPC_NZ; i++) x[i] = (x[i] - m->r_super[i - 1] * x[i - 1]) / m->r_diag[i];
+}
+
+/* x <- R^-1 x: back substitution with the bidiagonal R (O(n)). */
+static void rinv(const Memory* m, c_float* x) {
+  x[MPC_NZ - 1] /= m->r_diag[MPC_NZ - 1];
+  for (int i = MPC_NZ - 2; i >= 0; i--) x[i] = (x[i] - m->r_super[i] * x[i + 1]) / m->r_diag[i];
+}
+
+/* Where each row of M = A R^-1 can be nonzero (fixed while R^-1 is). */
+static void index_spans(Memory* m) {
   for (int k = 0; k < MPC_NC; k++) {
-    c_float* mk = w->M + k * MPC_NZ;
     int lo = MPC_NZ, hi = -1;
     for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++) {
       const int j = m->row_col[at];
@@ -108,62 +134,147 @@ static void form_ldp(Memory* m) {
     }
     m->span_lo[k] = lo;
     m->span_hi[k] = hi;
-    if (hi < lo) { w->sense[k] = IMMUTABLE; continue; } /* no entries at all */
-    memset(mk + lo, 0, sizeof(c_float) * (hi - lo + 1));
+  }
+}
+
+/* H^-1 = R^-1 R^-T, dense, once per factorization: ||A_k R^-1||^2 = A_k H^-1 A_k'. */
+static void form_hinv(Memory* m) {
+  const DAQPWorkspace* w = &m->work;
+  for (int i = 0; i < MPC_NZ; i++)
+    for (int j = i; j < MPC_NZ; j++) {
+      c_float sum = 0;
+      if (!w->Rinv) {
+        if (i == j) sum = w->RinvD[i] * w->RinvD[i];
+      } else { /* row i of R^-1 is nonzero from i to row_end[i] */
+        const c_float *ri = w->Rinv + m->row_start[i] - i, *rj = w->Rinv + m->row_start[j] - j;
+        const int hi = m->row_end[i] < m->row_end[j] ? m->row_end[i] : m->row_end[j];
+        for (int c = j; c <= hi; c++) sum += ri[c] * rj[c];
+      }
+      m->hinv[i * MPC_NZ + j] = m->hinv[j * MPC_NZ + i] = sum;
+    }
+}
+
+/* DAQP's least-distance data without M, O(nnz(A)) (what normalize_M and update_d do
+ * densely): the scaling s_k = 1 / ||A_k R^-1|| and d_k = s_k (b_k + A_k R^-1 v). */
+static void prepare_rows(Memory* m) {
+  DAQPWorkspace* w = &m->work;
+  c_float rv[MPC_NZ];
+  memcpy(rv, w->v, sizeof(rv));
+  rinv(m, rv);
+  for (int k = 0; k < MPC_NC; k++) {
+    m->formed[k] = 0;
+    c_float norm2 = 0, av = 0;
     for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++) {
       const int j = m->row_col[at];
       const c_float a = m->a[m->row_el[at]];
-      if (w->Rinv) {
-        const c_float* rj = w->Rinv + m->row_start[j] - j;
-        for (int c = j; c <= m->row_end[j]; c++) mk[c] += a * rj[c];
-      } else {
-        mk[j] += a * w->RinvD[j]; /* diagonal H: DAQP keeps R^-1 as a vector */
-      }
+      av += a * rv[j];
+      for (int bt = m->row_ptr[k]; bt < m->row_ptr[k + 1]; bt++)
+        norm2 += a * m->a[m->row_el[bt]] * m->hinv[j * MPC_NZ + m->row_col[bt]];
     }
-    c_float norm2 = 0;
-    for (int c = lo; c <= hi; c++) norm2 += mk[c] * mk[c];
-    if (norm2 < w->settings->zero_tol) { /* an unused slot: ignored, as normalize_M does */
+    if (!(norm2 >= w->settings->zero_tol)) { /* an unused slot: ignored, as normalize_M does */
       w->sense[k] = IMMUTABLE;
       continue;
     }
     const c_float s = 1 / sqrt(norm2);
-    c_float mv = 0;
-    for (int c = lo; c <= hi; c++) {
-      mk[c] *= s;
-      mv += mk[c] * w->v[c];
-    }
     w->scaling[k] = s;
-    w->dupper[k] = m->ub[k] * s + mv;
-    w->dlower[k] = m->lb[k] * s + mv;
+    w->dupper[k] = (m->ub[k] + av) * s;
+    w->dlower[k] = (m->lb[k] + av) * s;
   }
   w->reuse_ind = 0;
 }
 
-/* x <- R^-T x, with DAQP's R^-1 (packed upper triangular rows, or a diagonal). */
-static void rinv_t(const Memory* m, c_float* x) {
-  const DAQPWorkspace* w = &m->work;
-  if (!w->Rinv) {
-    for (int j = 0; j < MPC_NZ; j++) x[j] *= w->RinvD[j];
-    return;
+/* Row k of M (scaled to unit norm), from the short row k of A: O(nnz(A_k) N). */
+static void form_row(Memory* m, int k) {
+  if (m->formed[k]) return;
+  DAQPWorkspace* w = &m->work;
+  c_float* mk = w->M + k * MPC_NZ;
+  const c_float s = w->scaling[k];
+  memset(mk + m->span_lo[k], 0, sizeof(c_float) * (m->span_hi[k] - m->span_lo[k] + 1));
+  for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++) {
+    const int j = m->row_col[at];
+    const c_float a = m->a[m->row_el[at]] * s;
+    if (w->Rinv) {
+      const c_float* rj = w->Rinv + m->row_start[j] - j;
+      for (int c = j; c <= m->row_end[j]; c++) mk[c] += a * rj[c];
+    } else {
+      mk[j] += a * w->RinvD[j]; /* diagonal H: DAQP keeps R^-1 as a vector */
+    }
   }
-  c_float y[MPC_NZ] = {0};
-  for (int i = 0; i < MPC_NZ; i++) {
-    const c_float* ri = w->Rinv + m->row_start[i] - i;
-    for (int j = i; j <= m->row_end[i]; j++) y[j] += ri[j] * x[i];
-  }
-  memcpy(x, y, sizeof(y));
+  m->formed[k] = 1;
 }
 
-/* x <- R^-1 x (in place: row i reads only x_i..x_n, which are not yet overwritten). */
-static void rinv(const Memory* m, c_float* x) {
-  const DAQPWorkspace* w = &m->work;
-  for (int i = 0; i < MPC_NZ; i++) {
-    if (!w->Rinv) { x[i] *= w->RinvD[i]; continue; }
-    const c_float* ri = w->Rinv + m->row_start[i] - i;
-    c_float sum = 0;
-    for (int j = i; j <= m->row_end[i]; j++) sum += ri[j] * x[j];
-    x[i] = sum;
+/* DAQP's add_infeasible on the sparse rows: the most violated row joins the working set. */
+static int add_violated(Memory* m) {
+  DAQPWorkspace* work = &m->work; /* the name DAQP's macros expect */
+  c_float ru[MPC_NZ];
+  memcpy(ru, work->u, sizeof(ru));
+  rinv(m, ru);
+  const c_float ep = -work->settings->primal_tol;
+  c_float min_val = ep;
+  int add = EMPTY_IND, upper = 0;
+  for (int k = 0; k < MPC_NC; k++) {
+    if (work->sense[k] & (ACTIVE | IMMUTABLE)) continue;
+    c_float au = 0;
+    for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++)
+      au += m->a[m->row_el[at]] * ru[m->row_col[at]];
+    const c_float mu = work->scaling[k] * au;
+    c_float cand = work->dupper[k] - mu;
+    if (cand < min_val && cand < ep * work->scaling[k]) {
+      add = k, upper = 1, min_val = cand;
+    } else {
+      cand = mu - work->dlower[k];
+      if (cand < min_val && cand < ep * work->scaling[k]) add = k, upper = 0, min_val = cand;
+    }
   }
+  if (add == EMPTY_IND) return 0;
+  form_row(m, add);
+  if (upper) SET_UPPER(add); else SET_LOWER(add);
+  c_float* swap = work->lam;
+  work->lam = work->lam_star;
+  work->lam_star = swap;
+  add_constraint(work, add, upper ? 1 : -1);
+  return 1;
+}
+
+/* DAQP's daqp_ldp (v0.5.1) without its soft-constraint and branch-and-bound parts, and
+ * with add_violated for add_infeasible. */
+static int ldp(Memory* m) {
+  DAQPWorkspace* work = &m->work;
+  int exitflag = EXIT_ITERLIMIT, iter, tried_repair = 0, cycle_counter = 0;
+  c_float best_fval = -1;
+  for (iter = 1; iter < work->settings->iter_limit; ++iter) {
+    if (work->sing_ind == EMPTY_IND) {
+      compute_CSP(work);
+      if (remove_blocking(work)) continue;
+      compute_primal_and_fval(work);
+      if (!add_violated(m)) {
+        exitflag = EXIT_OPTIMAL;
+        break;
+      }
+      if (work->fval - best_fval >= work->settings->progress_tol) {
+        best_fval = work->fval;
+        cycle_counter = 0;
+      } else if (cycle_counter++ > work->settings->cycle_tol) {
+        if (tried_repair) {
+          exitflag = EXIT_CYCLE;
+          break;
+        }
+        tried_repair = 1; /* reorder and refactorize, as DAQP does */
+        reset_daqp_workspace(work);
+        activate_constraints(work);
+        cycle_counter = 0;
+        best_fval = -1;
+      }
+    } else {
+      compute_singular_direction(work);
+      if (!remove_blocking(work)) {
+        exitflag = EXIT_INFEASIBLE;
+        break;
+      }
+    }
+  }
+  work->iterations = iter;
+  return exitflag;
 }
 
 /* KKT residuals of (x, lam) on the working set W, from the unscaled QP data:
@@ -200,8 +311,8 @@ static c_float residual(const Memory* m, c_float* g, c_float* r) {
  * where the QP is only badly scaled. A Newton step on the QP's own residuals, solved
  * with DAQP's factors (R^-1 and the LDL' of M_W M_W'), recovers the digits:
  *   S dmu = -M_W g - r,  dx = -R^-1 (g + M_W' dmu),  dlam_k = s_k dmu_k.
- * A step that doubles the residual is undone (a smaller rise is the rounding floor of the
- * ~1e9 multipliers, not divergence). */
+ * A step that raises the residual tenfold is undone (smaller rises, up to 2x seen, are the
+ * rounding floor of the ~1e9 multipliers, not divergence). */
 static void refine(Memory* m) {
   DAQPWorkspace* w = &m->work;
   const int na = w->n_active;
@@ -209,7 +320,7 @@ static void refine(Memory* m) {
   c_float kept_x[MPC_NZ], kept_lam[MPC_NC + 1], lowest = INFINITY;
   for (int step = 0;; step++) {
     const c_float now = residual(m, g, r);
-    if (!(now < 2 * lowest)) { /* diverging (or not finite): back to the last step */
+    if (!(now < 10 * lowest)) { /* diverging (or not finite): back to the last step */
       memcpy(w->x, kept_x, sizeof(kept_x));
       memcpy(w->lam_star, kept_lam, sizeof(c_float) * na);
       return;
@@ -270,6 +381,8 @@ static int setup(Memory* m, const casadi_real* p) {
   memcpy(m->key, p, sizeof(m->key));
   index_rinv(m);
   index_rows(m);
+  index_spans(m);
+  form_hinv(m);
   memset(m->work.M, 0, sizeof(c_float) * MPC_NZ * MPC_NC);
   return 1;
 }
@@ -299,25 +412,30 @@ int mpc_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_
   for (int i = 0; i < MPC_NC; i++) /* zero rows (IMMUTABLE) of the last step may be real now */
     guess[i] = dw->sense[shift[i]] & IMMUTABLE ? 0 : dw->sense[shift[i]];
   memcpy(dw->sense, guess, sizeof(guess));
-  update_v(m->f, dw, UPDATE_v); /* v = R^-T f */
-  form_ldp(m);
+  memcpy(dw->v, m->f, sizeof(c_float) * MPC_NZ); /* v = R^-T f */
+  rinv_t(m, dw->v);
+  prepare_rows(m);
+  for (int i = 0; i < MPC_NC; i++)
+    if (dw->sense[i] & ACTIVE) form_row(m, i);
   reset_daqp_workspace(dw);
   m->cold_starts = 0;
   if (activate_constraints(dw) < 0) { cold(dw); m->cold_starts = 1; }
-  int flag = daqp_ldp(dw);
+  int flag = ldp(m);
   m->iterations = dw->iterations;
   m->hot_flag = flag;
   if (flag < 0) {
     cold(dw);
     m->cold_starts++;
-    flag = daqp_ldp(dw);
+    flag = ldp(m);
     m->iterations += dw->iterations;
   }
   if (flag < 0) {
     cold(dw);
     return 1;
   }
-  ldp2qp_solution(dw);
+  for (int i = 0; i < MPC_NZ; i++) dw->x[i] = dw->u[i] - dw->v[i]; /* ldp2qp_solution, O(n) */
+  rinv(m, dw->x);
+  for (int i = 0; i < dw->n_active; i++) dw->lam_star[i] *= dw->scaling[dw->WS[i]];
   refine(m);
   const casadi_real* ra[2] = {p, dw->x};
   if (mpc_recover(ra, res, m->iw, m->w, 0)) return 4;
