@@ -8,9 +8,10 @@ inputs are differences, ``u_i = (d_{i+1} - d_i) / tau`` (``d_0 = 0``). Why this 
 
 DAQP turns a QP into a least-distance problem with ``M = A R^-1``. Its own update forms M
 densely, O(m n^2), which was most of the step (and cubic in N) in the condensed layout.
-With this layout the generated step (:mod:`mpc_casadi.codegen.hot`) forms M from the
-sparse rows of A, O(nnz(A) N), keeps R while the weights stay the same, and hot-starts
-DAQP from the previous working set.
+With this layout the generated step (:mod:`mpc_casadi.codegen.hot`) never forms M whole:
+it checks rows as ``s_k A_k (R^-1 u)`` (a bidiagonal solve and the short rows of A),
+forms only the working set's rows, keeps R while the weights stay the same, and
+hot-starts DAQP from the previous working set.
 
 Cost and constraints are those of :class:`~mpc_casadi.mpc.OptiMpc` term by term. The QP
 data are plain SX expressions: O(N) nonzeros, so the generated C stays short at any N.
@@ -28,8 +29,9 @@ BIG = 1e30
 
 #: Newton steps on the KKT system of the solver's working set after each solve. With
 #: s_p = 1e9 and an active slack, DAQP's least-distance form leaves u(k) up to ~1e-6 off;
-#: one step restores ~1e-13, the second is a margin. The generated step does the same.
-REFINE_STEPS = 2
+#: one step brings compiled and in-process within 3e-12 of each other (2,600 random
+#: problems; two steps: 4e-14). The generated step does the same.
+REFINE_STEPS = 1
 
 
 class PositionsProblem:

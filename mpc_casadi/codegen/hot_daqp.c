@@ -4,9 +4,9 @@
  * and the answer, (p, z) -> (U, X, S). This file keeps one DAQP workspace per memory
  * slot between calls, which CasADi's DAQP plugin rebuilds on every call:
  *   - R^-1 (DAQP's Cholesky of H) is redone only when the settings block of p changes;
- *   - M = A R^-1 is never formed whole: DAQP's loop runs here (ldp) with the search for
- *     a violated row done on the sparse rows of A, M_k u = s_k A_k (R^-1 u), so only the
- *     rows of the working set are formed (form_row), from the sparse rows of A;
+ *   - M = A R^-1 is never formed: DAQP's iteration runs here (ldp) with every product
+ *     with M done through the short rows of A, the bidiagonal R and H^-1 (see "M
+ *     implicit" below), O(nnz(A)) where DAQP's are O(m n) on a dense M;
  *   - the working set of the previous step is the starting guess (hot start), with a
  *     cold restart when DAQP does not converge from it;
  *   - DAQP's answer is refined on the KKT system of its working set (see refine).
@@ -37,16 +37,13 @@ typedef struct {
   int row_start[MPC_NZ], row_end[MPC_NZ]; /* packed rows of R^-1: offset, last nonzero */
   casadi_real r_diag[MPC_NZ], r_super[MPC_NZ]; /* R itself: H is tridiagonal, R bidiagonal */
   int row_ptr[MPC_NC + 1], row_col[MPC_NNZ_A], row_el[MPC_NNZ_A]; /* A by rows */
-  int span_lo[MPC_NC], span_hi[MPC_NC]; /* the columns where a row of M is not zero */
-  casadi_real hinv[MPC_NZ * MPC_NZ];     /* H^-1 = R^-1 R^-T, for the norms of M's rows */
-  char formed[MPC_NC];                   /* row k of M is formed for this step */
+  casadi_real hinv[MPC_NZ * MPC_NZ]; /* H^-1 = R^-1 R^-T: M_k M_j' = s_k s_j A_k H^-1 A_j' */
   int ready;
   int iterations, cold_starts, hot_flag; /* of the last call */
   casadi_int iw[MPC_SZ_IW + 1];
   casadi_real w[MPC_SZ_W + 1];
 } Memory;
 
-static void index_spans(Memory* m);
 static void form_hinv(Memory* m);
 
 static Memory* pool[MAX_MEM];
@@ -89,9 +86,7 @@ static int factorize(Memory* m) {
   densify_h(m);
   if (update_Rinv(&m->work) < 0) return 0;
   index_rinv(m);
-  index_spans(m);
   form_hinv(m);
-  memset(m->work.M, 0, sizeof(c_float) * MPC_NZ * MPC_NC); /* row spans may have changed */
   return 1;
 }
 
@@ -123,20 +118,6 @@ static void rinv(const Memory* m, c_float* x) {
   for (int i = MPC_NZ - 2; i >= 0; i--) x[i] = (x[i] - m->r_super[i] * x[i + 1]) / m->r_diag[i];
 }
 
-/* Where each row of M = A R^-1 can be nonzero (fixed while R^-1 is). */
-static void index_spans(Memory* m) {
-  for (int k = 0; k < MPC_NC; k++) {
-    int lo = MPC_NZ, hi = -1;
-    for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++) {
-      const int j = m->row_col[at];
-      if (j < lo) lo = j;
-      if (m->row_end[j] > hi) hi = m->row_end[j];
-    }
-    m->span_lo[k] = lo;
-    m->span_hi[k] = hi;
-  }
-}
-
 /* H^-1 = R^-1 R^-T, dense, once per factorization: ||A_k R^-1||^2 = A_k H^-1 A_k'. */
 static void form_hinv(Memory* m) {
   const DAQPWorkspace* w = &m->work;
@@ -162,7 +143,6 @@ static void prepare_rows(Memory* m) {
   memcpy(rv, w->v, sizeof(rv));
   rinv(m, rv);
   for (int k = 0; k < MPC_NC; k++) {
-    m->formed[k] = 0;
     c_float norm2 = 0, av = 0;
     for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++) {
       const int j = m->row_col[at];
@@ -183,24 +163,170 @@ static void prepare_rows(Memory* m) {
   w->reuse_ind = 0;
 }
 
-/* Row k of M (scaled to unit norm), from the short row k of A: O(nnz(A_k) N). */
-static void form_row(Memory* m, int k) {
-  if (m->formed[k]) return;
-  DAQPWorkspace* w = &m->work;
-  c_float* mk = w->M + k * MPC_NZ;
-  const c_float s = w->scaling[k];
-  memset(mk + m->span_lo[k], 0, sizeof(c_float) * (m->span_hi[k] - m->span_lo[k] + 1));
+/* ---- M implicit ----
+ * DAQP keeps the LDL' of M_W M_W' (packed L, D) for the working set W; its compute_CSP,
+ * update_LDL_remove and compute_singular_direction use only those and are called as
+ * they are. Its functions that read rows of M (update_LDL_add, compute_primal_and_fval,
+ * add_infeasible, and those that call them: add_constraint, remove_constraint,
+ * pivot_last, remove_blocking, activate_constraints) are redone here step for step,
+ * with M_k = s_k A_k R^-1 kept implicit:
+ *   M_k M_j' = s_k s_j A_k H^-1 A_j'   O(nnz(A_k) nnz(A_j)), H^-1 kept with R
+ *   M_W' lam = R^-T A_W' (s lam)       O(nnz(A_W) + n)
+ *   M_k u    = s_k A_k (R^-1 u)        O(nnz(A_k)), R^-1 u once per iteration
+ * `work` is the name DAQP's macros expect. */
+
+/* A_k H^-1 A_j'. */
+static c_float row_dot(const Memory* m, int k, int j) {
+  c_float sum = 0;
   for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++) {
-    const int j = m->row_col[at];
-    const c_float a = m->a[m->row_el[at]] * s;
-    if (w->Rinv) {
-      const c_float* rj = w->Rinv + m->row_start[j] - j;
-      for (int c = j; c <= m->row_end[j]; c++) mk[c] += a * rj[c];
-    } else {
-      mk[j] += a * w->RinvD[j]; /* diagonal H: DAQP keeps R^-1 as a vector */
+    const c_float a = m->a[m->row_el[at]];
+    const c_float* hrow = m->hinv + m->row_col[at] * MPC_NZ;
+    for (int bt = m->row_ptr[j]; bt < m->row_ptr[j + 1]; bt++)
+      sum += a * m->a[m->row_el[bt]] * hrow[m->row_col[bt]];
+  }
+  return sum;
+}
+
+/* out = M_W' lam. */
+static void mw_t(const Memory* m, const c_float* lam, c_float* out) {
+  const DAQPWorkspace* work = &m->work;
+  memset(out, 0, sizeof(c_float) * MPC_NZ);
+  for (int i = 0; i < work->n_active; i++) {
+    const int k = work->WS[i];
+    const c_float c = work->scaling[k] * lam[i];
+    for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++)
+      out[m->row_col[at]] += m->a[m->row_el[at]] * c;
+  }
+  rinv_t(m, out);
+}
+
+/* update_LDL_add: the new row of L and D for row `add` joining W. */
+static void ldl_add(Memory* m, int add) {
+  DAQPWorkspace* work = &m->work;
+  work->sing_ind = EMPTY_IND;
+  const int na = work->n_active, start = ARSUM(na);
+  const c_float sk = work->scaling[add];
+  work->D[na] = sk * sk * row_dot(m, add, add);
+  if (na == 0) return;
+  for (int i = 0; i < na; i++)
+    work->L[start + i] = sk * work->scaling[work->WS[i]] * row_dot(m, add, work->WS[i]);
+  for (int i = 0, disp = 0; i < na; i++, disp++) { /* l <- L \ l (L's diagonal is 1) */
+    c_float sum = work->L[start + i];
+    for (int j = 0; j < i; j++) sum -= work->L[disp++] * work->L[start + j];
+    work->L[start + i] = sum;
+  }
+  c_float d = work->D[na];
+  for (int i = 0; i < na; i++) { /* l <- D^-1 l, d -= l'Dl */
+    const c_float t = work->L[start + i];
+    work->L[start + i] /= work->D[i];
+    d -= t * work->L[start + i];
+  }
+  work->D[na] = d;
+  if (d < work->settings->zero_tol || na >= work->n) {
+    work->sing_ind = na;
+    work->D[na] = 0;
+  }
+}
+
+static void ws_remove(Memory* m, int rm);
+static void ws_add(Memory* m, int add, c_float lam);
+
+/* pivot_last: a small pivot just before the last one swaps places with it. */
+static void pivot(Memory* m) {
+  DAQPWorkspace* work = &m->work;
+  const int rm = work->n_active - 2;
+  if (work->n_active > 1 && work->D[rm] < work->settings->pivot_tol &&
+      work->D[rm] < work->D[work->n_active - 1]) {
+    const int old = work->WS[rm];
+    const c_float lam_old = work->lam[rm];
+    ws_remove(m, rm);
+    if (work->sing_ind != EMPTY_IND) return;
+    ws_add(m, old, lam_old);
+  }
+}
+
+/* add_constraint. */
+static void ws_add(Memory* m, int add, c_float lam) {
+  DAQPWorkspace* work = &m->work;
+  SET_ACTIVE(add);
+  ldl_add(m, add);
+  work->WS[work->n_active] = add;
+  work->lam[work->n_active] = lam;
+  work->n_active++;
+  pivot(m);
+}
+
+/* remove_constraint. */
+static void ws_remove(Memory* m, int rm) {
+  DAQPWorkspace* work = &m->work;
+  SET_INACTIVE(work->WS[rm]);
+  update_LDL_remove(work, rm);
+  work->n_active--;
+  for (int i = rm; i < work->n_active; i++) {
+    work->WS[i] = work->WS[i + 1];
+    work->lam[i] = work->lam[i + 1];
+  }
+  if (rm < work->reuse_ind) work->reuse_ind = rm;
+  if (work->n_active > 0 && work->D[work->n_active - 1] < work->settings->zero_tol) {
+    work->sing_ind = work->n_active - 1; /* the removal made it singular (numerics) */
+    work->D[work->n_active - 1] = 0;
+  } else {
+    pivot(m);
+  }
+}
+
+/* remove_blocking (of DAQP built without soft weights). */
+static int remove_blocking_row(Memory* m) {
+  DAQPWorkspace* work = &m->work;
+  const c_float dual_tol = work->settings->dual_tol;
+  int rm = EMPTY_IND;
+  c_float alpha = DAQP_INF;
+  for (int i = 0; i < work->n_active; i++) {
+    if (IS_IMMUTABLE(work->WS[i])) continue;
+    if (IS_LOWER(work->WS[i])) {
+      if (work->lam_star[i] < dual_tol) continue; /* lam <= 0 for lower: dual feasible */
+    } else if (work->lam_star[i] > -dual_tol) {
+      continue; /* lam >= 0 for upper */
+    }
+    const c_float cand = work->sing_ind == EMPTY_IND
+        ? -work->lam[i] / (work->lam_star[i] - work->lam[i])
+        : -work->lam[i] / work->lam_star[i];
+    if (cand < alpha) alpha = cand, rm = i;
+  }
+  if (rm == EMPTY_IND) return 0; /* dual feasible, or primal infeasible */
+  for (int i = 0; i < work->n_active; i++)
+    work->lam[i] += alpha * (work->sing_ind == EMPTY_IND ? work->lam_star[i] - work->lam[i]
+                                                         : work->lam_star[i]);
+  work->sing_ind = EMPTY_IND;
+  ws_remove(m, rm);
+  return 1;
+}
+
+/* activate_constraints: the hot start's guessed rows (sense ACTIVE) form W. */
+static int activate(Memory* m) {
+  DAQPWorkspace* work = &m->work;
+  for (int i = 0; i < MPC_NC; i++) {
+    if (!IS_ACTIVE(i)) continue;
+    ws_add(m, i, IS_LOWER(i) ? -1.0 : 1.0);
+    if (work->sing_ind != EMPTY_IND) {
+      for (; i < MPC_NC; i++) SET_INACTIVE(i);
+      return EXIT_OVERDETERMINED_INITIAL;
     }
   }
-  m->formed[k] = 1;
+  return 1;
+}
+
+/* compute_primal_and_fval: u = -M_W' lam*, fval = ||u||^2. */
+static void primal(Memory* m) {
+  DAQPWorkspace* work = &m->work;
+  mw_t(m, work->lam_star, work->u);
+  c_float fval = 0;
+  for (int j = 0; j < MPC_NZ; j++) {
+    work->u[j] = -work->u[j];
+    fval += work->u[j] * work->u[j];
+  }
+  work->soft_slack = 0;
+  work->fval = fval;
 }
 
 /* DAQP's add_infeasible on the sparse rows: the most violated row joins the working set. */
@@ -227,17 +353,16 @@ static int add_violated(Memory* m) {
     }
   }
   if (add == EMPTY_IND) return 0;
-  form_row(m, add);
   if (upper) SET_UPPER(add); else SET_LOWER(add);
   c_float* swap = work->lam;
   work->lam = work->lam_star;
   work->lam_star = swap;
-  add_constraint(work, add, upper ? 1 : -1);
+  ws_add(m, add, upper ? 1 : -1);
   return 1;
 }
 
-/* DAQP's daqp_ldp (v0.5.1) without its soft-constraint and branch-and-bound parts, and
- * with add_violated for add_infeasible. */
+/* DAQP's daqp_ldp (v0.5.1) without its soft-constraint and branch-and-bound parts, on
+ * the implicit M. */
 static int ldp(Memory* m) {
   DAQPWorkspace* work = &m->work;
   int exitflag = EXIT_ITERLIMIT, iter, tried_repair = 0, cycle_counter = 0;
@@ -245,8 +370,8 @@ static int ldp(Memory* m) {
   for (iter = 1; iter < work->settings->iter_limit; ++iter) {
     if (work->sing_ind == EMPTY_IND) {
       compute_CSP(work);
-      if (remove_blocking(work)) continue;
-      compute_primal_and_fval(work);
+      if (remove_blocking_row(m)) continue;
+      primal(m);
       if (!add_violated(m)) {
         exitflag = EXIT_OPTIMAL;
         break;
@@ -261,13 +386,13 @@ static int ldp(Memory* m) {
         }
         tried_repair = 1; /* reorder and refactorize, as DAQP does */
         reset_daqp_workspace(work);
-        activate_constraints(work);
+        activate(m);
         cycle_counter = 0;
         best_fval = -1;
       }
     } else {
       compute_singular_direction(work);
-      if (!remove_blocking(work)) {
+      if (!remove_blocking_row(m)) {
         exitflag = EXIT_INFEASIBLE;
         break;
       }
@@ -309,7 +434,7 @@ static c_float residual(const Memory* m, c_float* g, c_float* r) {
  * With s_p = 1e9 the slack columns of M are ~1e-5 of the others, and DAQP's answer can
  * be ~1e-6 off u(k) when a slack is active: the least-distance form is ill-conditioned
  * where the QP is only badly scaled. A Newton step on the QP's own residuals, solved
- * with DAQP's factors (R^-1 and the LDL' of M_W M_W'), recovers the digits:
+ * with DAQP's factors (R and the LDL' of M_W M_W'), recovers the digits:
  *   S dmu = -M_W g - r,  dx = -R^-1 (g + M_W' dmu),  dlam_k = s_k dmu_k.
  * A step that raises the residual tenfold is undone (smaller rises, up to 2x seen, are the
  * rounding floor of the ~1e9 multipliers, not divergence). */
@@ -329,11 +454,15 @@ static void refine(Memory* m) {
     memcpy(kept_x, w->x, sizeof(kept_x));
     memcpy(kept_lam, w->lam_star, sizeof(c_float) * na);
     if (step == MPC_REFINE_STEPS || now == 0) return;
+    c_float rg[MPC_NZ]; /* M_k g = s_k A_k (R^-1 g) */
+    memcpy(rg, g, sizeof(rg));
+    rinv(m, rg);
     for (int i = 0; i < na; i++) { /* forward: L y = -M_W g - r, then y / D */
       const int k = w->WS[i];
-      const c_float* mk = w->M + k * MPC_NZ;
-      c_float sum = -r[i];
-      for (int c = m->span_lo[k]; c <= m->span_hi[k]; c++) sum -= mk[c] * g[c];
+      c_float sum = 0;
+      for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++)
+        sum += m->a[m->row_el[at]] * rg[m->row_col[at]];
+      sum = -r[i] - w->scaling[k] * sum;
       const c_float* li = w->L + ARSUM(i);
       for (int j = 0; j < i; j++) sum -= li[j] * mu[j];
       mu[i] = sum;
@@ -341,12 +470,10 @@ static void refine(Memory* m) {
     for (int i = 0; i < na; i++) mu[i] /= w->D[i];
     for (int i = na - 1; i >= 0; i--) /* backward: L' mu = y */
       for (int j = i + 1; j < na; j++) mu[i] -= w->L[ARSUM(j) + i] * mu[j];
-    for (int i = 0; i < na; i++) {
-      const int k = w->WS[i];
-      const c_float* mk = w->M + k * MPC_NZ;
-      for (int c = m->span_lo[k]; c <= m->span_hi[k]; c++) g[c] += mk[c] * mu[i];
-      w->lam_star[i] += w->scaling[k] * mu[i];
-    }
+    c_float mtmu[MPC_NZ];
+    mw_t(m, mu, mtmu);
+    for (int j = 0; j < MPC_NZ; j++) g[j] += mtmu[j];
+    for (int i = 0; i < na; i++) w->lam_star[i] += w->scaling[w->WS[i]] * mu[i];
     rinv(m, g);
     for (int j = 0; j < MPC_NZ; j++) w->x[j] -= g[j];
   }
@@ -381,9 +508,7 @@ static int setup(Memory* m, const casadi_real* p) {
   memcpy(m->key, p, sizeof(m->key));
   index_rinv(m);
   index_rows(m);
-  index_spans(m);
   form_hinv(m);
-  memset(m->work.M, 0, sizeof(c_float) * MPC_NZ * MPC_NC);
   return 1;
 }
 
@@ -415,11 +540,9 @@ int mpc_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_
   memcpy(dw->v, m->f, sizeof(c_float) * MPC_NZ); /* v = R^-T f */
   rinv_t(m, dw->v);
   prepare_rows(m);
-  for (int i = 0; i < MPC_NC; i++)
-    if (dw->sense[i] & ACTIVE) form_row(m, i);
   reset_daqp_workspace(dw);
   m->cold_starts = 0;
-  if (activate_constraints(dw) < 0) { cold(dw); m->cold_starts = 1; }
+  if (activate(m) < 0) { cold(dw); m->cold_starts = 1; }
   int flag = ldp(m);
   m->iterations = dw->iterations;
   m->hot_flag = flag;
