@@ -29,9 +29,9 @@ BIG = 1e30
 
 #: Newton steps on the KKT system of the solver's working set after each solve. With
 #: s_p = 1e9 and an active slack, DAQP's least-distance form leaves u(k) up to ~1e-6 off;
-#: one step brings compiled and in-process within 3e-12 of each other (2,600 random
-#: problems; two steps: 4e-14). The generated step does the same.
-REFINE_STEPS = 1
+#: after two steps compiled and in-process agree to 4e-14 on 2,600 random problems (one
+#: step: 5e-10, and rows missed by 5e-10). The generated step does the same.
+REFINE_STEPS = 2
 
 
 class PositionsProblem:

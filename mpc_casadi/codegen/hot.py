@@ -23,14 +23,18 @@ from ..stagewise import solver_options
 #: says why).
 DAQP_SETTINGS = solver_options("daqp")["daqp"]
 
+#: The glue files (package data), copied next to the generated ``mpc_qp.c``.
+GLUE = ("hot_daqp.h", "hot_daqp.c", "hot_ldp.c")
 #: C sources of a hot-started step, besides the driver (compiled together).
-SOURCES = ("mpc_qp.c", "hot_daqp.c")
+SOURCES = ("mpc_qp.c", "hot_daqp.c", "hot_ldp.c")
 
 
 def template_hash() -> str:
-    """Hash of ``hot_daqp.c``: part of the cache key, so an edited glue is recompiled."""
-    text = (resources.files(__package__) / "hot_daqp.c").read_bytes()
-    return hashlib.sha256(text).hexdigest()[:16]
+    """Hash of the glue files: part of the cache key, so an edited glue is recompiled."""
+    digest = hashlib.sha256()
+    for name in GLUE:
+        digest.update((resources.files(__package__) / name).read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def _array(sp: ca.Sparsity) -> str:
@@ -70,17 +74,18 @@ const casadi_int* mpc_step_sparsity_out(casadi_int i);
 
 
 def write_sources(structure: MpcStructure, folder: Path) -> PositionsProblem:
-    """Write ``mpc_qp.c/.h``, ``hot_daqp.c``, ``mpc_step.h`` and ``mpc_step_dims.h``."""
+    """Write ``mpc_qp.c/.h``, the glue (:data:`GLUE`), ``mpc_step.h`` and ``mpc_step_dims.h``."""
     problem = PositionsProblem(structure)
     rows, cols = problem.qp_data.sparsity_out(0).get_triplet()
     if any(abs(i - j) > 1 for i, j in zip(rows, cols, strict=True)):
-        # hot_daqp.c applies R^-1 as a bidiagonal solve
+        # the glue applies R^-1 as a bidiagonal solve
         raise ValueError("the positions layout's Hessian is not tridiagonal")
     cg = ca.CodeGenerator("mpc_qp.c", {"with_header": True})
     cg.add(problem.qp_data)
     cg.add(problem.recover)
     cg.generate(str(folder) + "/")
-    shutil.copyfile(resources.files(__package__) / "hot_daqp.c", folder / "hot_daqp.c")
+    for name in GLUE:
+        shutil.copyfile(resources.files(__package__) / name, folder / name)
     (folder / "mpc_step.h").write_text(_header(structure))
     n, m = structure.horizon, structure.n_slots
     sz_iw = max(problem.qp_data.sz_iw(), problem.recover.sz_iw())

@@ -1,0 +1,32 @@
+"""Anchor-point trajectory modification (thesis Chapter 4), pure NumPy.
+
+Entry point: :func:`modify_trajectory` (Algorithm 2) with :class:`AnchorParams`; it
+returns an :class:`AnchorResult` (T_new for the MPC, the updated T_ref, the anchor and
+merging points). See docs/anchor_points.md.
+"""
+
+from .algorithm import (
+    AnchorKind,
+    AnchorParams,
+    AnchorResult,
+    Avoidance,
+    StopReason,
+    modify_trajectory,
+    shift,
+    window,
+)
+from .collision import (
+    ObstacleFrame,
+    Partitions,
+    RequiredVelocity,
+    first_collision,
+    potential_collisions,
+    required_velocity,
+)
+
+__all__ = [
+    "AnchorKind", "AnchorParams", "AnchorResult", "Avoidance", "ObstacleFrame", "Partitions",
+    "StopReason",
+    "RequiredVelocity", "first_collision", "modify_trajectory", "potential_collisions",
+    "required_velocity", "shift", "window",
+]

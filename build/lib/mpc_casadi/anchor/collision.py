@@ -1,0 +1,264 @@
+"""Potential collisions of moving obstacles with a timed trajectory (Eq. 4.17-4.23).
+
+For each obstacle j (centre P_o, velocity V_o, enlarged radius d_s) a trajectory point
+xi is *potentially colliding* when it lies in the corridor swept by the enlarged
+obstacle E ahead of its back line l_b (Eq. 4.19):
+
+    |n . (xi - P_o)| <= d_s          (between the tangents l_s and l_f)
+    d_perp(xi, l_b) >= 0             (in front of the back line through P_b, Eq. 4.17-4.18)
+
+The colliding points split into *partitions* (runs of consecutive trajectory indices).
+Each partition has its first index k_c (Eq. 4.21), its size n_c, the time t_c the back
+line needs to reach its first point (Eq. 4.22) and the velocity ||V_r|| the robot would
+need to reach that point in t_c (Eq. 4.23).
+
+Which partitions are "suitable" (the thesis leaves the thresholds open) is decided by
+the trajectory's own timing, since it is sampled at tau: point i is reached at i*tau,
+while E covers it during (t_in, t_out) (the chord of the disc along V_o). A partition
+is avoided when some point of it is reached in (t_in - margin_before,
+t_out + margin_after): the robot lags its reference, so passing just before E arrives
+is a collision too, while arriving after E has left is not.
+For the first point this is the band V_lo <= ||V_r|| <= V_hi reported with each
+partition (see docs/algorithm.md, "Anchor points (Chapter 4)").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import TINY, back_point
+
+#: Obstacle speeds below this are not handled by anchor points [m/s]: the corridor of
+#: Eq. 4.19 needs a direction of motion and t_c (Eq. 4.22) would be unbounded.
+MIN_OBSTACLE_SPEED = 0.05
+
+#: Points within this of E's boundary at their time are touching, not colliding [m].
+CONTACT_TOL = 1e-6
+
+
+@dataclass(frozen=True)
+class ObstacleFrame:
+    """Obstacles in the form Chapter 4 uses them; arrays with one row per obstacle."""
+
+    p_o: np.ndarray
+    """Centres (n, 2) [m]."""
+    e: np.ndarray
+    """Unit velocity directions (n, 2); (1, 0) for an obstacle that does not move."""
+    n: np.ndarray
+    """Unit normals to the velocity, e rotated +90 deg (n, 2)."""
+    speed: np.ndarray
+    """||V_o|| (n,) [m/s]."""
+    d_s: np.ndarray
+    """Enlarged radii d_s (n,) [m]."""
+    moving: np.ndarray
+    """Obstacles the method handles: finite and faster than MIN_OBSTACLE_SPEED (n,)."""
+    axes: np.ndarray
+    """[n | e] as columns (2, 2n): points @ axes gives lateral and longitudinal."""
+    axes_offset: np.ndarray
+    """Projections of the centres on the axes (2n,)."""
+    corridor: np.ndarray
+    """Half-width of the open corridor between l_s and l_f; -1 if ignored (n,)."""
+
+    @classmethod
+    def from_array(cls, obstacles: np.ndarray, extra_radius: float,
+                   min_speed: float = MIN_OBSTACLE_SPEED) -> ObstacleFrame:
+        """From rows [x, y, vx, vy, radius]; d_s = radius + extra_radius.
+
+        Rows with a non-finite entry are kept (so indices match the input) but marked as
+        not moving, and their numbers replaced by finite ones.
+        """
+        obs = np.asarray(obstacles, dtype=float).reshape(-1, 5)
+        finite = np.isfinite(obs).all(axis=1)
+        if not finite.all():
+            obs = np.where(finite[:, None], obs, 0.0)
+        p_o = obs[:, :2]
+        speed = np.hypot(obs[:, 2], obs[:, 3])
+        still = speed <= TINY
+        e = obs[:, 2:4] / np.where(still, 1.0, speed)[:, None]
+        e[still] = (1.0, 0.0)
+        n = np.column_stack([-e[:, 1], e[:, 0]])
+        d_s = np.maximum(obs[:, 4], 0.0) + extra_radius
+        moving = finite & (speed >= min_speed)
+        axes = np.concatenate([n, e]).T
+        offset = np.concatenate([(n * p_o).sum(axis=1), (e * p_o).sum(axis=1)])
+        corridor = np.where(moving, d_s - CONTACT_TOL, -1.0)
+        return cls(p_o, e, n, speed, d_s, moving, axes, offset, corridor)
+
+    def __len__(self) -> int:
+        return len(self.speed)
+
+    @property
+    def speed_safe(self) -> np.ndarray:
+        return np.maximum(self.speed, TINY)
+
+    @property
+    def p_b(self) -> np.ndarray:
+        """Back points P_b (Eq. 4.18) (n, 2)."""
+        return back_point(self.p_o, self.e, self.d_s)
+
+
+@dataclass(frozen=True)
+class Partitions:
+    """Every partition of potentially colliding points of a trajectory; one row each."""
+
+    obstacle: np.ndarray
+    """Obstacle index j."""
+    k_c: np.ndarray
+    """First trajectory index of the partition (Eq. 4.21)."""
+    n_c: np.ndarray
+    """Number of points in the partition."""
+    t_c: np.ndarray
+    """Time for the back line to reach the first point (Eq. 4.22) [s]."""
+    suitable: np.ndarray
+    """The partition is to be avoided: some point is reached while E covers it."""
+
+    def __len__(self) -> int:
+        return len(self.k_c)
+
+
+def _empty() -> Partitions:
+    i = np.zeros(0, int)
+    return Partitions(i, i, i, np.zeros(0), np.zeros(0, bool))
+
+
+@dataclass(frozen=True)
+class CorridorPoints:
+    """The points of a trajectory inside some obstacle's corridor (first line of Eq. 4.19,
+    and in front of l_b), sorted by obstacle then index.
+
+    Kept separately from the partitions because it does not depend on time: when
+    Algorithm 2 splices an avoidance trajectory in, only the new samples are projected
+    (:meth:`spliced`), and the partitions are recomputed from these few points.
+    """
+
+    index: np.ndarray
+    """Trajectory index of each point."""
+    obstacle: np.ndarray
+    """Obstacle index j."""
+    lat: np.ndarray
+    """Signed distance to the obstacle's line of motion l_v [m]."""
+    lon: np.ndarray
+    """Coordinate along V_o from the obstacle's centre [m]."""
+
+    @classmethod
+    def of(cls, traj: np.ndarray, frame: ObstacleFrame, offset: int = 0) -> CorridorPoints:
+        traj = np.asarray(traj, dtype=float)
+        n_obs = len(frame)
+        if n_obs == 0 or len(traj) == 0:
+            i = np.zeros(0, int)
+            return cls(i, i, np.zeros(0), np.zeros(0))
+        # Lateral and longitudinal coordinates for every obstacle, (K, 2n), in one product.
+        proj = traj @ frame.axes
+        proj -= frame.axes_offset
+        lat, lon = proj[:, :n_obs], proj[:, n_obs:]
+        # Strictly between l_s and l_f (a leg along l_s or l_f only touches E); ignored
+        # obstacles have a negative corridor half-width.
+        mask = np.abs(lat) < frame.corridor
+        mask &= lon >= -frame.d_s
+        obs, pts = np.nonzero(mask.T)  # sorted by obstacle, then index
+        return cls(pts + offset, obs, lat[pts, obs], lon[pts, obs])
+
+    def spliced(self, start: int, stop: int, new: CorridorPoints, new_len: int
+                ) -> CorridorPoints:
+        """After trajectory[start:stop] is replaced by ``new_len`` samples whose corridor
+        points are ``new`` (indexed from ``start``)."""
+        keep = (self.index < start) | (self.index >= stop)
+        shift = start + new_len - stop
+        index = np.concatenate([np.where(self.index[keep] >= stop, self.index[keep] + shift,
+                                         self.index[keep]), new.index])
+        obstacle = np.concatenate([self.obstacle[keep], new.obstacle])
+        order = np.argsort(obstacle * (int(index.max(initial=0)) + 1) + index, kind="stable")
+        return CorridorPoints(index[order], obstacle[order],
+                              np.concatenate([self.lat[keep], new.lat])[order],
+                              np.concatenate([self.lon[keep], new.lon])[order])
+
+
+def partitions(points: CorridorPoints, frame: ObstacleFrame, tau: float,
+               margin_before: float, margin_after: float = 0.0) -> Partitions:
+    """The partitions of the corridor points, point i being reached at time i*tau."""
+    pts, obs = points.index, points.obstacle
+    if len(pts) == 0:
+        return _empty()
+    lat_m, lon_m = points.lat, points.lon
+    ds_m, sp_m = frame.d_s[obs], frame.speed_safe[obs]
+    half = np.sqrt(np.maximum(ds_m * ds_m - lat_m * lat_m, 0.0))
+    # Reached (at i*tau) while E covers the point, -half < lon - v t < half, widened by
+    # the margins; strict, so a trajectory touching E (as T_A does) is not a collision.
+    ahead = lon_m - sp_m * (tau * pts)
+    conflict = ((ahead < half + sp_m * margin_before)
+                & (ahead > -half - sp_m * margin_after + CONTACT_TOL))
+
+    new_run = np.empty(len(pts), bool)
+    new_run[0] = True
+    np.not_equal(np.diff(pts), 1, out=new_run[1:])
+    new_run[1:] |= obs[1:] != obs[:-1]
+    first = np.flatnonzero(new_run)
+    last = np.append(first[1:], len(pts))
+    suitable = np.logical_or.reduceat(conflict, first)
+    t_c = (lon_m[first] + ds_m[first]) / sp_m[first]
+    return Partitions(obs[first], pts[first], last - first, t_c, suitable)
+
+
+def potential_collisions(traj: np.ndarray, frame: ObstacleFrame, tau: float,
+                         margin_before: float, margin_after: float = 0.0) -> Partitions:
+    """All partitions of ``traj`` (K, 2), whose point i is reached at time i*tau."""
+    return partitions(CorridorPoints.of(traj, frame), frame, tau, margin_before, margin_after)
+
+
+@dataclass(frozen=True)
+class RequiredVelocity:
+    """Eq. 4.23 for one partition, with the band in which it counts as a collision."""
+
+    s_c: float
+    """Path length from the trajectory's start to the partition's first point [m]."""
+    v_r: float
+    """||V_r|| = s_c / t_c [m/s]."""
+    v_lo: float
+    """Below this the trajectory passes the first point before E (less margin) [m/s]."""
+    v_hi: float
+    """Above this E has left the first point when the trajectory arrives [m/s]."""
+
+
+def required_velocity(traj: np.ndarray, parts: Partitions, row: int, frame: ObstacleFrame,
+                      tau: float, margin_before: float, margin_after: float = 0.0
+                      ) -> RequiredVelocity:
+    """||V_r|| (Eq. 4.23) of partition ``row`` and its band [V_lo, V_hi].
+
+    The first point is reached at t_arr = k_c tau, at mean speed v = s_c / t_arr; E
+    covers it during (t_in, t_out). Then t_in - margin_before < t_arr < t_out +
+    margin_after is V_lo < ||V_r|| < V_hi with V = v (t - margin) / t_c.
+    """
+    k_c, j = int(parts.k_c[row]), int(parts.obstacle[row])
+    steps = np.diff(np.asarray(traj, float)[: k_c + 1], axis=0)
+    s_c = float(np.hypot(steps[:, 0], steps[:, 1]).sum())
+    dx, dy = float(traj[k_c][0] - frame.p_o[j, 0]), float(traj[k_c][1] - frame.p_o[j, 1])
+    ex, ey = float(frame.e[j, 0]), float(frame.e[j, 1])
+    lat, lon = -ey * dx + ex * dy, ex * dx + ey * dy
+    d_s, sp = float(frame.d_s[j]), max(float(frame.speed[j]), TINY)
+    half = math.sqrt(max(d_s**2 - lat**2, 0.0))
+    t_c = max(float(parts.t_c[row]), TINY)
+    v_bar = s_c / (tau * k_c) if k_c > 0 else 0.0
+    return RequiredVelocity(s_c, s_c / t_c,
+                            v_bar * max((lon - half) / sp - margin_before, 0.0) / t_c,
+                            v_bar * ((lon + half) / sp + margin_after) / t_c)
+
+
+def first_collision(parts: Partitions) -> int | None:
+    """Row of the partition to avoid first, or None.
+
+    Per obstacle, the suitable partition with the smallest t_c (thesis, after Eq. 4.23);
+    among obstacles, the one met first along the trajectory (smallest k_c, then t_c).
+    """
+    rows = np.flatnonzero(parts.suitable).tolist()
+    if not rows:
+        return None
+    obstacle, t_c, k_c = parts.obstacle.tolist(), parts.t_c.tolist(), parts.k_c.tolist()
+    best: dict[int, int] = {}
+    for r in rows:  # few rows: plain Python beats array calls here
+        j = obstacle[r]
+        if j not in best or t_c[r] < t_c[best[j]]:
+            best[j] = r
+    return min(best.values(), key=lambda r: (k_c[r], t_c[r]))

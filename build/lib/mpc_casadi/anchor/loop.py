@@ -1,0 +1,87 @@
+"""Algorithm 2 in the closed loop: the run state T_ref and the per-step record.
+
+The simulator owns an :class:`AnchorLoop` when ``avoidance.anchor_points`` is on. It
+carries T_ref(k) explicitly (:attr:`AnchorLoop.t_ref` is replaced, never mutated), calls
+:func:`modify_trajectory` with the obstacles the sensor sees, and hands the MPC the first
+N+1 samples of T_new. Each step's record has fixed shapes (padded), so the run's log stays
+rectangular.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .algorithm import AnchorParams, AnchorResult, modify_trajectory, shift, window
+
+#: Samples of T_new and T_ref kept in the log per step (60 s at tau = 0.2 s).
+LOG_SAMPLES = 300
+
+
+def _padded_trajectory(traj: np.ndarray, length: int) -> np.ndarray:
+    idx = np.minimum(np.arange(length), len(traj) - 1)
+    return traj[idx]
+
+
+def _padded_points(points: np.ndarray, length: int) -> np.ndarray:
+    out = np.full((length, 2), np.nan)
+    out[: min(len(points), length)] = points[:length]
+    return out
+
+
+@dataclass(frozen=True)
+class AnchorLoop:
+    """Generator settings plus the reference carried between steps."""
+
+    params: AnchorParams
+    horizon: int
+    t_ref: np.ndarray
+    """T_ref(k): where to be at 0, tau, 2 tau, ... from the current step (M, 2) [m]."""
+    max_obstacles: int
+    """Slots for anchor/merging points in the record (the scenario's obstacle count)."""
+
+    def step(self, p: np.ndarray, seen: np.ndarray, seen_index: np.ndarray,
+             segments: np.ndarray) -> tuple[np.ndarray, AnchorLoop, dict[str, np.ndarray]]:
+        """(MPC reference window (N+1, 2), the loop for the next step, this step's record).
+
+        ``seen_index`` maps rows of ``seen`` to the scenario's obstacle indices.
+        """
+        start = time.perf_counter()
+        res = modify_trajectory(self.t_ref, p, seen, segments, self.params)
+        elapsed = time.perf_counter() - start
+        nxt = AnchorLoop(self.params, self.horizon, shift(res.t_ref), self.max_obstacles)
+        return window(res.t_new, self.horizon), nxt, self.record(res, seen_index, elapsed)
+
+    def record(self, res: AnchorResult, seen_index: np.ndarray, elapsed: float
+               ) -> dict[str, np.ndarray]:
+        m = max(self.max_obstacles, 1)
+        obstacle = np.full(m, -1)
+        avoided = np.asarray(res.avoided, dtype=int)[:m]
+        obstacle[: len(avoided)] = np.asarray(seen_index, dtype=int)[avoided]
+        star = res.merging_point if res.merging_point is not None else np.full(2, np.nan)
+        return {
+            "t_new": _padded_trajectory(res.t_new, LOG_SAMPLES),
+            "t_ref": _padded_trajectory(res.t_ref, LOG_SAMPLES),
+            "obstacle": obstacle,
+            "reference_point": _padded_points(res.points("reference_point"), m),
+            "anchor_point": _padded_points(res.points("anchor_point"), m),
+            "start_point": _padded_points(res.points("start_point"), m),
+            "finish_point": _padded_points(res.points("finish_point"), m),
+            "merging_point": _padded_points(res.points("merging_point"), m),
+            "merging_target": np.asarray(star, float),
+            "time": np.float64(elapsed),
+        }
+
+    @classmethod
+    def from_scenario(cls, scenario, samples: np.ndarray) -> AnchorLoop:
+        """For a scenario (``mpc_casadi.config.Scenario``) and its reference ``samples``
+        from t = 0 every tau."""
+        rob, c = scenario.robot, scenario.controller
+        params = AnchorParams(tau=c.tau, speed=scenario.reference.speed,
+                              robot_radius=rob.radius,
+                              safety_distance=scenario.avoidance.safety_distance,
+                              point_offset=rob.epsilon)
+        return cls(params, c.horizon, np.asarray(samples, float),
+                   len(scenario.obstacles))

@@ -1,0 +1,110 @@
+"""The differential-drive wheelchair and its feedback-linearised point P (thesis 3.3).
+
+Three velocity descriptions of the same motion, and conversions between them:
+
+* wheel speeds (omega_R, omega_L) [rad/s] (Eq. 3.17),
+* unicycle inputs (v [m/s], omega [rad/s]) (Eq. 3.18-3.19),
+* velocity of P, u = (vPx, vPy) [m/s], P at ``epsilon`` ahead of the axle (Eq. 3.20-3.24).
+
+Every function is NumPy-vectorised over leading axes. Eq. 3.18's second line is read as
+omega = R (omega_R - omega_L) / d, the form Eq. 3.51 is derived from (docs/algorithm.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def wheels_to_unicycle(omega_r, omega_l, wheel_radius, wheel_distance):
+    """(omega_R, omega_L) [rad/s] -> (v [m/s], omega [rad/s]) (Eq. 3.18)."""
+    v = wheel_radius * (omega_r + omega_l) / 2.0
+    omega = wheel_radius * (omega_r - omega_l) / wheel_distance
+    return v, omega
+
+
+def unicycle_to_wheels(v, omega, wheel_radius, wheel_distance):
+    """(v, omega) -> (omega_R, omega_L) [rad/s], the inverse of Eq. 3.18."""
+    omega_r = (v + 0.5 * wheel_distance * omega) / wheel_radius
+    omega_l = (v - 0.5 * wheel_distance * omega) / wheel_radius
+    return omega_r, omega_l
+
+
+def unicycle_to_point(v, omega, theta, epsilon):
+    """(v, omega) at heading theta -> (vPx, vPy) [m/s] (Eq. 3.22)."""
+    c, s = np.cos(theta), np.sin(theta)
+    return c * v - epsilon * s * omega, s * v + epsilon * c * omega
+
+
+def point_to_unicycle(vpx, vpy, theta, epsilon):
+    """(vPx, vPy) -> (v, omega), the inverse of T(theta, epsilon) (Eq. 3.50)."""
+    c, s = np.cos(theta), np.sin(theta)
+    return c * vpx + s * vpy, (c * vpy - s * vpx) / epsilon
+
+
+def wheel_matrix(theta, epsilon, wheel_radius, wheel_distance):
+    """A_i of Eq. 3.55: [omega_R, omega_L] = A(theta) @ [vPx, vPy]; shape (..., 2, 2)."""
+    c, s = np.cos(theta), np.sin(theta)
+    k = wheel_distance / epsilon
+    row_r = np.stack([2 * c - k * s, 2 * s + k * c], -1)
+    row_l = np.stack([2 * c + k * s, 2 * s - k * c], -1)
+    a = np.stack([row_r, row_l], -2)
+    return a / (2.0 * wheel_radius)
+
+
+def point_to_wheels(vpx, vpy, theta, epsilon, wheel_radius, wheel_distance):
+    """(vPx, vPy) -> (omega_R, omega_L) [rad/s] (Eq. 3.51)."""
+    v, omega = point_to_unicycle(vpx, vpy, theta, epsilon)
+    return unicycle_to_wheels(v, omega, wheel_radius, wheel_distance)
+
+
+def wheels_to_point(omega_r, omega_l, theta, epsilon, wheel_radius, wheel_distance):
+    """(omega_R, omega_L) -> (vPx, vPy) [m/s]."""
+    v, omega = wheels_to_unicycle(omega_r, omega_l, wheel_radius, wheel_distance)
+    return unicycle_to_point(v, omega, theta, epsilon)
+
+
+def point_position(pose, epsilon):
+    """Axle pose (..., 3) [x, y, theta] -> position of P (..., 2) (Eq. 3.20)."""
+    pose = np.asarray(pose, dtype=float)
+    th = pose[..., 2]
+    return np.stack([pose[..., 0] + epsilon * np.cos(th), pose[..., 1] + epsilon * np.sin(th)], -1)
+
+
+def euler_matrices(tau: float):
+    """(A, B) of the forward-Euler model of P, xi(k+1) = A xi(k) + B u(k) (Eq. 3.26-3.28)."""
+    return np.eye(2), tau * np.eye(2)
+
+
+def unicycle_rhs(pose, v, omega):
+    """Time derivative of the axle pose under the unicycle model (Eq. 3.19)."""
+    th = pose[..., 2]
+    return np.stack([v * np.cos(th), v * np.sin(th), omega * np.ones_like(th)], -1)
+
+
+def rk4_unicycle(pose, v, omega, dt: float, substeps: int = 1):
+    """Integrate Eq. 3.19 with (v, omega) held for ``dt`` seconds by ``substeps`` RK4 steps."""
+    pose = np.asarray(pose, dtype=float)
+    h = dt / substeps
+    for _ in range(substeps):
+        k1 = unicycle_rhs(pose, v, omega)
+        k2 = unicycle_rhs(pose + 0.5 * h * k1, v, omega)
+        k3 = unicycle_rhs(pose + 0.5 * h * k2, v, omega)
+        k4 = unicycle_rhs(pose + h * k3, v, omega)
+        pose = pose + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+    return pose
+
+
+def predict_headings(theta0: float, u_plan: np.ndarray, tau: float, epsilon: float) -> np.ndarray:
+    """Headings theta(k+i), i = 0..N-1, along a plan of P velocities (N, 2).
+
+    Used for the linear wheel-speed constraints (Eq. 3.58): the plan is the previous
+    solution U(k-1) shifted by one step, so theta is predicted, not optimised.
+    """
+    u_plan = np.asarray(u_plan, dtype=float)
+    thetas = np.empty(len(u_plan))
+    th = float(theta0)
+    for i, (vpx, vpy) in enumerate(u_plan):
+        thetas[i] = th
+        _, omega = point_to_unicycle(vpx, vpy, th, epsilon)
+        th = th + tau * omega
+    return thetas

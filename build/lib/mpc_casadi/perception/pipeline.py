@@ -1,0 +1,83 @@
+"""One perception pass: scan, segmentation, tracking and line constraints.
+
+:func:`perceive` is what the simulator calls each control step when ``sensor.mode: laser``:
+it turns the world (map segments, pedestrian circles) into what the controller takes
+
+* ``obstacles`` (n, 5) [x, y, vx, vy, r]: the tracker's moving objects, not ground truth;
+* ``segments`` (k, 2, 2): one segment per chosen line constraint (at most ``n_lines``),
+  whose maximally-violated line seen from the robot is the constraint.
+
+Clusters that belong to a moving track are left out of the lines (a line would hold a
+pedestrian still over the horizon); everything else, walls and still objects, becomes lines.
+The tracker's state goes in and comes out; nothing else is kept.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from . import laser, lines, segmentation, tracking
+
+
+@dataclass(frozen=True)
+class PerceptionParams:
+    """Settings of the whole pass."""
+
+    laser: laser.LaserSpec = field(default_factory=laser.LaserSpec)
+    segmentation: segmentation.SegmentationParams = field(
+        default_factory=segmentation.SegmentationParams)
+    tracker: tracking.TrackerParams = field(default_factory=tracking.TrackerParams)
+    n_lines: int = 3
+    """Largest number of line constraints passed on (the MPC's slot count)."""
+
+
+@dataclass(frozen=True)
+class Perception:
+    """What one pass saw and concluded (kept for plots and logs)."""
+
+    scan: laser.Scan
+    clusters: segmentation.Clusters
+    detections: np.ndarray
+    """Object detections (m, 3) [x, y, r]."""
+    chains: list
+    """Convex chains (each (v, 2)) of the static clusters."""
+    lines: lines.LineConstraints
+    """Chosen line constraints, nearest first."""
+    obstacles: np.ndarray
+    """Tracked moving objects (n, 5) [x, y, vx, vy, r]."""
+
+    @property
+    def segments(self) -> np.ndarray:
+        return self.lines.segments
+
+
+def perceive(params: PerceptionParams, state: tracking.TrackerState, pose, position,
+             dt: float, world_segments, world_circles,
+             rng: np.random.Generator | None) -> tuple[Perception, tracking.TrackerState]:
+    """Scan the world from ``pose`` [x, y, theta] and update the tracker by ``dt`` [s].
+
+    position: the point the constraints are placed for (P, the controller's xi0) (2,);
+    world_segments (m, 2, 2); world_circles (k, 3) [x, y, r].
+    """
+    sc = laser.scan(params.laser, pose, world_segments, world_circles, rng)
+    seg_params = params.segmentation
+    if params.laser.noise_std > seg_params.noise_std:
+        seg_params = replace(seg_params, noise_std=params.laser.noise_std)
+    clusters = segmentation.segment(sc, seg_params, params.laser.angle_step)
+    free = segmentation.free_edges(clusters, params.laser.n_beams)
+    det, det_cluster = tracking.detect_objects(clusters, sc.origin, params.laser.angle_step,
+                                               params.tracker.max_diameter, free)
+    state, track_of = tracking.update(state, det, dt, params.tracker)
+    moving = state.moving(params.tracker)
+    det_moving = np.zeros(len(det), dtype=bool)
+    det_moving[track_of >= 0] = moving[track_of[track_of >= 0]]
+    is_static = np.ones(len(clusters), dtype=bool)
+    is_static[det_cluster[det_moving]] = False
+    static = np.flatnonzero(is_static)
+    chains, _ = segmentation.cluster_chains(clusters, seg_params, static)
+    segs, chain_of = segmentation.chain_segments(chains)
+    chosen = lines.select_lines(lines.chain_lines(segs, chain_of, position), params.n_lines)
+    out = Perception(sc, clusters, det, chains, chosen, state.obstacles(params.tracker))
+    return out, state

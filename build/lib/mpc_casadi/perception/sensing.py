@@ -1,0 +1,100 @@
+"""The simulator's side of perception: settings from a scenario, and one sensing step.
+
+With ``sensor.mode: laser`` the closed loop calls :func:`sense` each control step instead
+of reading ground truth: the laser scans the map and the pedestrians, the tracker's state
+(carried by the loop as run state) is updated, and the controller gets tracked objects and
+the chosen line segments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import Scenario
+from ..constraints import segment_distance
+from . import laser, pipeline, segmentation, social, tracking
+
+
+def params_from_scenario(scenario: Scenario) -> pipeline.PerceptionParams | None:
+    """Perception settings of a scenario; None unless ``sensor.mode: laser``."""
+    s = scenario.sensor
+    if s.mode != "laser":
+        return None
+    return pipeline.PerceptionParams(
+        laser=laser.LaserSpec(range_max=s.range, resolution_deg=s.resolution_deg,
+                              noise_std=s.noise_std, dropout=s.dropout),
+        segmentation=segmentation.SegmentationParams(noise_std=s.noise_std),
+        tracker=tracking.TrackerParams(max_age=s.track_max_age),
+        n_lines=scenario.controller.max_obstacle_constraints,
+    )
+
+
+def personal_space_from_scenario(scenario: Scenario) -> social.PersonalSpace | None:
+    """The personal space for ``avoidance.position_constraints: social``, else None."""
+    a = scenario.avoidance
+    if a.position_constraints != "social":
+        return None
+    return social.PersonalSpace(passing_side=a.passing_side)
+
+
+@dataclass(frozen=True)
+class Sensed:
+    """What the controller gets in one step, and the pass that produced it."""
+
+    obstacles: np.ndarray
+    """Tracked moving objects (n, 5) [x, y, vx, vy, r]."""
+    segments: np.ndarray
+    """Segments of the chosen line constraints (k, 2, 2)."""
+    perception: pipeline.Perception
+
+
+def sense(params: pipeline.PerceptionParams, state: tracking.TrackerState, pose, p, dt: float,
+          map_segments: np.ndarray, true_obstacles: np.ndarray,
+          rng: np.random.Generator) -> tuple[Sensed, tracking.TrackerState]:
+    """Scan the map and the pedestrians (true_obstacles (n, 5) [x, y, vx, vy, r]) from the
+    axle pose, place the lines for P = ``p``, and update the tracker."""
+    circles = np.asarray(true_obstacles, dtype=float).reshape(-1, 5)[:, [0, 1, 4]]
+    out, state = pipeline.perceive(params, state, pose, p, dt, map_segments, circles, rng)
+    return Sensed(out.obstacles, out.segments, out), state
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """A perception pass kept for plots: at step time ``t``, with the truth it saw."""
+
+    t: float
+    clearance: float
+    """Robot centre's distance to the nearest true obstacle or wall, minus radii [m]."""
+    perception: pipeline.Perception
+    truth: np.ndarray
+    """True pedestrians (k, 3) [x, y, r]."""
+
+
+def keep_snapshots(kept: dict, t: float, sensed: Sensed, pose, true_obstacles,
+                   map_segments, robot_radius: float) -> dict:
+    """Keep the pass of closest approach (``closest``) and the latest (``last``); returns
+    the new dict (the old one is not changed)."""
+    obs = np.asarray(true_obstacles, dtype=float).reshape(-1, 5)
+    d = np.linalg.norm(obs[:, :2] - pose[:2], axis=1) - obs[:, 4]
+    walls = [float(segment_distance(np.asarray(pose[:2])[None], a, b)[0])
+             for a, b in np.asarray(map_segments, dtype=float).reshape(-1, 2, 2)]
+    clearance = float(min([*d, *walls], default=np.inf)) - robot_radius
+    snap = Snapshot(t, clearance, sensed.perception, obs[:, [0, 1, 4]])
+    closest = kept.get("closest")
+    if closest is None or clearance < closest.clearance:
+        closest = snap
+    return {"closest": closest, "last": snap}
+
+
+def label_tracks(tracks, true_obstacles, max_distance: float = 1.0) -> np.ndarray:
+    """For logs only: the scenario index of the true obstacle nearest each track (n,), -1
+    when none is within ``max_distance`` [m]. Nothing that controls the robot uses it."""
+    tracks = np.asarray(tracks, dtype=float).reshape(-1, 5)
+    truth = np.asarray(true_obstacles, dtype=float).reshape(-1, 5)
+    if len(tracks) == 0 or len(truth) == 0:
+        return np.full(len(tracks), -1, dtype=int)
+    d = np.linalg.norm(tracks[:, None, :2] - truth[None, :, :2], axis=2)
+    nearest = np.argmin(d, axis=1)
+    return np.where(d[np.arange(len(tracks)), nearest] <= max_distance, nearest, -1)

@@ -1,0 +1,65 @@
+"""The global planner's reference: waypoints timed at constant speed, or a list of goals.
+
+A reference is sampled at the controller's period: the MPC at step k tracks
+xi_ref(k..k+N). Past its end, a timed reference stays at its last point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .anchor.geometry import point_segment_distance
+
+
+@dataclass(frozen=True)
+class TimedPath:
+    """A polyline travelled at constant ``speed`` [m/s], starting at t = 0."""
+
+    waypoints: np.ndarray
+    """Corners (M, 2) [m]."""
+    speed: float
+    """[m/s]."""
+
+    @classmethod
+    def from_points(cls, waypoints, speed: float) -> TimedPath:
+        return cls(np.asarray(waypoints, dtype=float).reshape(-1, 2), float(speed))
+
+    @property
+    def arc_lengths(self) -> np.ndarray:
+        seg = np.linalg.norm(np.diff(self.waypoints, axis=0), axis=1)
+        return np.concatenate([[0.0], np.cumsum(seg)])
+
+    @property
+    def duration(self) -> float:
+        """Time to travel the whole path [s]."""
+        return float(self.arc_lengths[-1] / self.speed)
+
+    def at(self, t) -> np.ndarray:
+        """Positions at times t (...,) -> (..., 2)."""
+        s = np.clip(np.asarray(t, dtype=float) * self.speed, 0.0, self.arc_lengths[-1])
+        arc = self.arc_lengths
+        if len(self.waypoints) == 1 or arc[-1] == 0.0:
+            return np.broadcast_to(self.waypoints[0], s.shape + (2,)).copy()
+        keep = np.concatenate([[True], np.diff(arc) > 0])  # repeated waypoints add no length
+        arc, pts = arc[keep], self.waypoints[keep]
+        return np.stack([np.interp(s, arc, pts[:, 0]), np.interp(s, arc, pts[:, 1])], -1)
+
+    def window(self, t0: float, horizon: int, tau: float) -> np.ndarray:
+        """xi_ref at t0, t0 + tau, ..., t0 + N tau: (N+1, 2)."""
+        return self.at(t0 + tau * np.arange(horizon + 1))
+
+    def samples(self, tau: float, t_end: float | None = None) -> np.ndarray:
+        """The whole reference sampled every tau from t = 0 to its end (or t_end)."""
+        t_end = self.duration if t_end is None else t_end
+        return self.at(np.arange(0.0, t_end + 0.5 * tau, tau))
+
+    def distance_to_path(self, points: np.ndarray) -> np.ndarray:
+        """Distance of points (K, 2) to the polyline, ignoring time [m]."""
+        points = np.asarray(points, dtype=float).reshape(-1, 2)
+        if len(self.waypoints) == 1:
+            return np.linalg.norm(points - self.waypoints[0], axis=1)
+        d = point_segment_distance(points[:, None, :], self.waypoints[None, :-1],
+                                   self.waypoints[None, 1:])
+        return d.min(axis=1)

@@ -1,0 +1,246 @@
+"""Closed-loop simulation: plant, pedestrians, sensor, map, controller; every step recorded.
+
+A run is a function of its scenario (and the scenario's seed): :func:`run` builds the
+controller, then steps
+
+1. pedestrians move at constant velocity; the sensor sees those within range;
+2. the reference window is taken (timed path, or the current goal);
+3. the controller computes a command (timed: this is the loop time);
+4. the plant saturates the wheel speeds and integrates the unicycle with RK4.
+
+If anything raises mid-run, the steps so far are kept and the error is returned with
+them, so the log is never lost.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .anchor.loop import AnchorLoop
+from .backends import MpcBackend, make_backend, stderr_line
+from .config import Scenario
+from .controller import Controller, ControllerState, Outcome
+from .model import point_position, rk4_unicycle, wheels_to_unicycle
+from .mpc import MpcSettings, MpcStructure
+from .perception import sensing
+from .perception.tracking import TrackerState
+from .reference import TimedPath
+from .terminal import terminal_scalar
+
+
+def build_controller(scenario: Scenario, backend: MpcBackend | None = None,
+                     cache_dir: Path | None = None,
+                     notify: Callable[[str], None] = stderr_line) -> Controller:
+    """The controller a scenario asks for; its backend from ``controller.backend`` unless
+    given (the compiled one is cached in ``cache_dir``; ``notify`` gets its one-liners)."""
+    c, robot = scenario.controller, scenario.robot
+    structure = MpcStructure.from_config(c)
+    settings = MpcSettings.from_config(robot, c, terminal_scalar(c.S, c.Q, c.R, c.tau))
+    if backend is None:
+        backend = make_backend(structure, c.backend, cache_dir, notify)
+    return Controller(
+        structure, settings, robot.radius, scenario.avoidance.safety_distance,
+        c.fallback_steps, scenario.avoidance.position_constraints != "none", backend,
+        personal_space=sensing.personal_space_from_scenario(scenario))
+
+
+def obstacle_states(scenario: Scenario, t: float) -> np.ndarray:
+    """True obstacle states at time t: (n, 5) [x, y, vx, vy, radius]."""
+    rows = [(*(np.add(o.position, np.multiply(o.velocity, t))), *o.velocity, o.radius)
+            for o in scenario.obstacles]
+    return np.array(rows, dtype=float).reshape(-1, 5)
+
+
+def segments_array(scenario: Scenario) -> np.ndarray:
+    return np.array(scenario.map.segments, dtype=float).reshape(-1, 2, 2)
+
+
+@dataclass
+class RunLog:
+    """Per-step record of a run; arrays have the step count as first axis."""
+
+    t: list = field(default_factory=list)
+    pose: list = field(default_factory=list)
+    p: list = field(default_factory=list)
+    ref: list = field(default_factory=list)
+    ref_window: list = field(default_factory=list)
+    u: list = field(default_factory=list)
+    wheels_cmd: list = field(default_factory=list)
+    wheels: list = field(default_factory=list)
+    obstacles: list = field(default_factory=list)
+    visible: list = field(default_factory=list)
+    plane_h: list = field(default_factory=list)
+    plane_l: list = field(default_factory=list)
+    plane_dl: list = field(default_factory=list)
+    plane_source: list = field(default_factory=list)
+    slack: list = field(default_factory=list)
+    predicted: list = field(default_factory=list)
+    solver_success: list = field(default_factory=list)
+    outcome: list = field(default_factory=list)
+    loop_time: list = field(default_factory=list)
+    goal_index: list = field(default_factory=list)
+    anchor: dict[str, list] = field(default_factory=dict)
+    """Anchor-point generator records (``avoidance.anchor_points``), as ``anchor_<key>``."""
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        out = {k: np.asarray(v) for k, v in self.__dict__.items() if k != "anchor"}
+        out.update({f"anchor_{k}": np.asarray(v) for k, v in self.anchor.items()})
+        return out
+
+
+@dataclass
+class RunResult:
+    """What a run produced: the scenario, the log arrays, and how it ended."""
+
+    scenario: Scenario
+    log: dict[str, np.ndarray]
+    goal_reached: bool
+    time_to_goal: float | None
+    error: str | None = None
+    notes: list[str] = field(default_factory=list)
+    perception: dict = field(default_factory=dict)
+    """``sensor.mode: laser``: perception passes kept for plots (perception.sensing)."""
+
+    @property
+    def steps(self) -> int:
+        return len(self.log["t"])
+
+    def original_reference(self) -> TimedPath:
+        r = self.scenario.reference
+        return TimedPath.from_points(r.waypoints, r.speed)
+
+
+class _Goals:
+    """Goal regulation (thesis 5.3): the reference is the current goal until P reaches it."""
+
+    def __init__(self, waypoints, tolerance: float):
+        self.goals = np.asarray(waypoints, dtype=float).reshape(-1, 2)
+        self.tolerance = tolerance
+
+    def advance(self, index: int, p: np.ndarray) -> int:
+        while index < len(self.goals) and np.linalg.norm(p - self.goals[index]) <= self.tolerance:
+            index += 1
+        return index
+
+
+def run(scenario: Scenario, controller: Controller | None = None,
+        progress: Callable[[int, int], None] | None = None) -> RunResult:
+    """Simulate the closed loop for ``scenario.duration`` seconds or until the goal."""
+    ctrl = controller if controller is not None else build_controller(scenario)
+    rob, c, sim = scenario.robot, scenario.controller, scenario.simulation
+    rng = np.random.default_rng(sim.seed)
+    tau, n = c.tau, c.horizon
+    path = TimedPath.from_points(scenario.reference.waypoints, scenario.reference.speed)
+    goals = _Goals(scenario.reference.waypoints, scenario.reference.goal_tolerance)
+    goal_mode = scenario.reference.mode == "goals"
+    segments = segments_array(scenario)
+    steps = int(round(scenario.duration / tau))
+    log = RunLog()
+    state: ControllerState = ctrl.initial_state()
+    pose = np.array(rob.start, dtype=float)
+    goal_index, time_to_goal, error = 0, None, None
+    w_max, w_min = rob.v_max / rob.wheel_radius, rob.v_min / rob.wheel_radius
+    anchor = _anchor_loop(scenario, path, steps) if not goal_mode else None
+    perception = sensing.params_from_scenario(scenario)  # None: ground truth
+    tracker = TrackerState.empty()  # run state of the laser's tracker
+    snapshots: dict = {}
+
+    try:
+        for k in range(steps):
+            t = k * tau
+            p = point_position(pose, rob.epsilon)
+            true_obs = obstacle_states(scenario, t)
+            visible = np.linalg.norm(true_obs[:, :2] - pose[:2], axis=1) <= scenario.sensor.range
+            seen, seen_index, walls = true_obs[visible].copy(), np.flatnonzero(visible), segments
+            if perception is not None:  # laser: tracked objects and perceived lines
+                sensed, tracker = sensing.sense(perception, tracker, pose, p, tau, segments,
+                                                true_obs, rng)
+                seen, walls = sensed.obstacles, sensed.segments
+                seen_index = sensing.label_tracks(seen, true_obs)  # for the log only
+                snapshots = sensing.keep_snapshots(snapshots, t, sensed, pose, true_obs,
+                                                   segments, rob.radius)
+            elif scenario.sensor.noise_std > 0 and len(seen):
+                seen[:, :2] += rng.normal(0.0, scenario.sensor.noise_std, (len(seen), 2))
+
+            if goal_mode:
+                goal_index = goals.advance(goal_index, p)
+                target = goals.goals[min(goal_index, len(goals.goals) - 1)]
+                window = np.tile(target, (n + 1, 1))
+                done = goal_index >= len(goals.goals)
+            else:
+                window = path.window(t, n, tau)
+                done = t >= path.duration and np.linalg.norm(p - path.waypoints[-1]) <= (
+                    scenario.reference.goal_tolerance)
+            if done:  # this step is still computed and logged: the log ends at the goal
+                time_to_goal = t
+
+            start = time.perf_counter()
+            if anchor is not None:  # part of the loop: its time counts in loop_time
+                window, anchor, record = anchor.step(p, seen, seen_index, segments)
+            out, state = ctrl.step(state, pose, p, window, seen, walls)
+            loop_time = time.perf_counter() - start
+
+            # The plant: wheel speeds saturated at the motors, unicycle integrated finely.
+            wheels = np.clip(out.wheels, w_min, w_max)
+            v, omega = wheels_to_unicycle(wheels[0], wheels[1], rob.wheel_radius,
+                                          rob.wheel_distance)
+            log_step(log, t, pose, p, path.at(t) if not goal_mode else window[0], window, out,
+                     wheels, true_obs, visible, loop_time, goal_index)
+            if anchor is not None:
+                _log_anchor(log, record)
+            if done:
+                break
+            pose = rk4_unicycle(pose, v, omega, tau, sim.substeps)
+            if progress is not None:
+                progress(k + 1, steps)
+    except Exception as err:  # keep the log: the caller writes it with the error
+        error = f"{type(err).__name__}: {err}"
+    return RunResult(scenario, log.arrays(), time_to_goal is not None, time_to_goal, error,
+                     perception=snapshots)
+
+
+def log_step(log: RunLog, t, pose, p, ref, window, out, wheels, true_obs, visible,
+             loop_time, goal_index) -> None:
+    log.t.append(t)
+    log.pose.append(pose.copy())
+    log.p.append(p)
+    log.ref.append(ref)
+    log.ref_window.append(window)
+    log.u.append(out.u)
+    log.wheels_cmd.append(out.wheels)
+    log.wheels.append(wheels)
+    log.obstacles.append(true_obs)
+    log.visible.append(visible)
+    log.plane_h.append(out.planes.h)
+    log.plane_l.append(out.planes.l)
+    log.plane_dl.append(out.planes.dl)
+    log.plane_source.append(out.planes.source)
+    solved = out.outcome == Outcome.SOLVED
+    log.slack.append(out.result.slack if solved else np.zeros_like(out.result.slack))
+    log.predicted.append(out.result.xi if solved else out.predicted)
+    log.solver_success.append(out.result.success)
+    log.outcome.append(int(out.outcome))
+    log.loop_time.append(loop_time)
+    log.goal_index.append(goal_index)
+
+
+# Anchor points (thesis Chapter 4): T_ref is run state; the MPC tracks T_new. ---------
+
+def _anchor_loop(scenario: Scenario, path: TimedPath, steps: int) -> AnchorLoop | None:
+    if not scenario.avoidance.anchor_points:
+        return None
+    tau = scenario.controller.tau
+    # The whole reference (Assumption 1: T_ref reaches the final position), then its end.
+    count = max(steps, int(np.ceil(path.duration / tau))) + scenario.controller.horizon + 1
+    samples = path.at(tau * np.arange(count))
+    return AnchorLoop.from_scenario(scenario, samples)
+
+
+def _log_anchor(log: RunLog, record: dict[str, np.ndarray]) -> None:
+    for key, value in record.items():
+        log.anchor.setdefault(key, []).append(value)

@@ -1,0 +1,112 @@
+"""The machine-readable summary of a run (``summary.json``, SPEC section 4).
+
+Every number is computed from the run's log, so anyone can recompute it from
+``log.npz``. Definitions (distances are centre to centre, at the control steps):
+
+* ``collisions``: steps with distance < r_robot + r_obstacle, summed over obstacles.
+* ``min_clearance``: min over steps and obstacles of distance - r_robot - r_obstacle.
+* ``min_wall_clearance``: min over steps and map segments of the centre's distance to the
+  segment, minus r_robot.
+* ``max_wheel_speed_ratio``: max |commanded wheel speed| / its bound.
+* ``max_acceleration``: max over steps of max_i |u_i(k) - u_i(k-1)| / tau, u the commanded
+  velocity of P (the quantity the acceleration constraints bound), u(-1) = 0.
+* ``tracking_rmse``: RMS of |P - xi_ref(t)| against the original timed reference
+  (``track`` mode), or of P's distance to the polyline through start and goals (``goals``).
+* ``slack_max``: largest slack of an accepted solution.
+* ``solver_failures``: steps whose solution was not accepted; ``fallbacks``: steps that
+  used the previous plan; ``brakes``: steps that braked.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .constraints import segment_distance
+from .controller import Outcome
+from .reference import TimedPath
+from .simulation import RunResult, segments_array
+
+
+def _finite_or_none(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def obstacle_distances(result: RunResult) -> np.ndarray:
+    """Centre distances robot-obstacle (steps, n_obstacles)."""
+    log = result.log
+    if result.steps == 0 or not result.scenario.obstacles:
+        return np.zeros((result.steps, len(result.scenario.obstacles)))
+    return np.linalg.norm(log["pose"][:, None, :2] - log["obstacles"][:, :, :2], axis=2)
+
+
+def tracking_errors(result: RunResult) -> np.ndarray:
+    """Per-step tracking error of P against the original reference [m]."""
+    sc, log = result.scenario, result.log
+    if result.steps == 0:
+        return np.zeros(0)
+    if sc.reference.mode == "goals":
+        start = np.asarray(sc.robot.start[:2])
+        poly = TimedPath.from_points(np.vstack([start, sc.reference.waypoints]), 1.0)
+        return poly.distance_to_path(log["p"])
+    path = TimedPath.from_points(sc.reference.waypoints, sc.reference.speed)
+    return np.linalg.norm(log["p"] - path.at(log["t"]), axis=1)
+
+
+def summarize(result: RunResult) -> dict:
+    """The summary dictionary of a run."""
+    sc, log = result.scenario, result.log
+    steps = result.steps
+    radii = np.array([o.radius for o in sc.obstacles])
+    dist = obstacle_distances(result)
+    contact = sc.robot.radius + radii
+    clearance = dist - contact if steps else np.zeros((0, len(radii)))
+
+    segs = segments_array(sc)
+    if steps and len(segs):
+        wall = min(float(segment_distance(log["pose"][:, :2], a, b).min()) for a, b in segs)
+        min_wall = wall - sc.robot.radius
+    else:
+        min_wall = math.inf
+
+    bound = max(sc.robot.v_max, -sc.robot.v_min) / sc.robot.wheel_radius
+    u = log["u"] if steps else np.zeros((0, 2))
+    du = np.abs(np.diff(np.vstack([np.zeros((1, 2)), u]), axis=0)) if steps else np.zeros((0, 2))
+    err = tracking_errors(result)
+    outcome = log["outcome"] if steps else np.zeros(0, dtype=int)
+    loop_ms = log["loop_time"] * 1e3 if steps else np.zeros(0)
+
+    def stat(f, x):
+        return float(f(x)) if len(x) else None
+
+    return {
+        "scenario": sc.name,
+        "steps": int(steps),
+        "duration": float(steps * sc.controller.tau),
+        "goal_reached": bool(result.goal_reached),
+        "time_to_goal": result.time_to_goal,
+        "collisions": int(np.sum(clearance < 0)),
+        "min_distance": [_finite_or_none(d) for d in (dist.min(axis=0) if steps else
+                                                      np.full(len(radii), np.inf))],
+        "min_clearance": _finite_or_none(clearance.min()) if clearance.size else None,
+        "min_wall_clearance": _finite_or_none(min_wall),
+        "max_wheel_speed_ratio": stat(np.max, np.abs(log["wheels_cmd"]).ravel() / bound)
+        if steps else None,
+        "max_acceleration": stat(np.max, du.max(axis=1) / sc.controller.tau) if steps else None,
+        "acceleration_limit": sc.robot.a_max,
+        "tracking_rmse": stat(lambda e: np.sqrt(np.mean(e**2)), err),
+        "final_tracking_error": float(err[-1]) if len(err) else None,
+        "path_length": float(np.sum(np.linalg.norm(np.diff(log["pose"][:, :2], axis=0), axis=1)))
+        if steps > 1 else 0.0,
+        "slack_max": stat(np.max, log["slack"].ravel()) if steps and log["slack"].size else 0.0,
+        "solver_failures": int(np.sum(outcome != Outcome.SOLVED)),
+        "fallbacks": int(np.sum(outcome == Outcome.FALLBACK)),
+        "brakes": int(np.sum(outcome == Outcome.BRAKE)),
+        "loop_time_ms": {
+            "median": stat(np.median, loop_ms),
+            "p99": stat(lambda x: np.percentile(x, 99), loop_ms),
+            "max": stat(np.max, loop_ms),
+        },
+        "error": result.error,
+    }
