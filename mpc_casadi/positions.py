@@ -33,6 +33,14 @@ BIG = 1e30
 #: step: 5e-10, and rows missed by 5e-10). The generated step does the same.
 REFINE_STEPS = 2
 
+#: The generated step checks its refined answer against every row: after a hot start
+#: DAQP's factors can be too inaccurate for the refinement, or its working set's exact
+#: answer can miss a row (seen: rows missed by 7e-7, u(k) 4e-7 off). When a row is missed
+#: by more than RECHECK_TOL (in DAQP's unit-row units), DAQP goes on from a fresh
+#: factorization of the working set and the missed rows, at most RECHECK_ROUNDS times.
+RECHECK_TOL = 1e-10
+RECHECK_ROUNDS = 2
+
 
 class PositionsProblem:
     """QP data ``p -> (H, f, A, lb, ub)`` and the answer ``(p, z) -> (U, X, S)``.

@@ -208,6 +208,22 @@ def test_hot_start_does_not_change_the_answer(tmp_path):
     np.testing.assert_allclose(u_fwd, u_bwd, atol=1e-6, rtol=0)
 
 
+@pytest.mark.parametrize("before", [239, 461, 473])
+def test_hot_start_that_stops_short_is_taken_on_to_the_exact_answer(tmp_path, before):
+    """Hot-started from these problems, DAQP stopped on seed 695 with factors too
+    inaccurate for the refinement (or on a working set whose exact answer missed a row):
+    answers missed a row by up to 7e-7 and u(k) by 4e-7. The step now goes on from a
+    fresh factorization, and gives the cold in-process answer."""
+    target = random_problem(695, N, M, True, True)
+    same = lowlevel(N, M, "daqp", None).solve(SETTINGS, target)
+    for violated, far in ((True, True), (True, False)):
+        step = cached_solver(STRUCTURE, tmp_path, lambda _: None)  # a fresh memory slot
+        step.solve(SETTINGS, random_problem(before, N, M, violated, far))
+        got = step.solve(SETTINGS, target)
+        assert violation_and_cost(target, got)[0] <= 1e-9
+        np.testing.assert_allclose(got.u[0], same.u[0], atol=1e-9, rtol=0)
+
+
 def test_unused_slots_come_back_when_filled(compiled):
     """An unused slot (h = 0) is a zero row that DAQP ignores; once filled, it must bind."""
     full = random_problem(3, N, M, True, False)

@@ -117,7 +117,14 @@ def test_hpipm_agrees_with_opti_when_slacks_are_inactive(problem):
     ref = opti(problem["n"], problem["m"]).solve(SETTINGS, data)
     got = lowlevel(problem["n"], problem["m"], "hpipm", None).solve(SETTINGS, data)
     assert ref.success and got.success
-    np.testing.assert_allclose(got.u[0], ref.u[0], atol=TOL, rtol=0)
+    if np.max(np.abs(got.u[0] - ref.u[0])) <= TOL:
+        return
+    # HPIPM stops at residuals of 1e-9: along a flat direction of the cost u(k) can then
+    # be a few 1e-6 off at a cost within 1e-8 (seed 467725, n 8, m 0: 2.6e-6, 2.4e-9).
+    viol, cost = violation_and_cost(data, got)
+    viol_ref, cost_ref = violation_and_cost(data, ref)
+    assert viol <= TOL and cost <= cost_ref * (1 + 1e-8) + 1e-12
+    np.testing.assert_allclose(got.u[0], ref.u[0], atol=1e-5, rtol=0)
 
 
 def test_random_problems_exercise_active_slacks_and_wheel_bounds():

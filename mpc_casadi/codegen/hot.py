@@ -16,7 +16,7 @@ from pathlib import Path
 import casadi as ca
 
 from ..mpc import MpcSettings, MpcStructure
-from ..positions import REFINE_STEPS, PositionsProblem
+from ..positions import RECHECK_ROUNDS, RECHECK_TOL, REFINE_STEPS, PositionsProblem
 from ..stagewise import solver_options
 
 #: DAQP's settings that differ from its defaults, the in-process plugin's (``solver_options``
@@ -96,6 +96,7 @@ def write_sources(structure: MpcStructure, folder: Path) -> PositionsProblem:
         "MPC_NNZ_H": problem.qp_data.nnz_out(0), "MPC_NNZ_A": problem.qp_data.nnz_out(2),
         "MPC_NSET": n_set, "MPC_PRIMAL_TOL": DAQP_SETTINGS["primal_tol"],
         "MPC_ZERO_TOL": DAQP_SETTINGS["zero_tol"], "MPC_REFINE_STEPS": REFINE_STEPS,
+        "MPC_RECHECK_TOL": RECHECK_TOL, "MPC_RECHECK_ROUNDS": RECHECK_ROUNDS,
         "MPC_SZ_IW": sz_iw, "MPC_SZ_W": sz_w,
         "MPC_SP_P": _array(ca.Sparsity.dense(problem.qp_data.size1_in(0), 1)),
         "MPC_SP_U": _array(ca.Sparsity.dense(2, n)),

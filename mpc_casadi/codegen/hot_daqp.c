@@ -175,10 +175,26 @@ int mpc_step(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_
     cold(dw);
     return 1;
   }
-  for (int i = 0; i < MPC_NZ; i++) dw->x[i] = dw->u[i] - dw->v[i]; /* ldp2qp_solution, O(n) */
-  rinv(m, dw->x);
-  for (int i = 0; i < dw->n_active; i++) dw->lam_star[i] *= dw->scaling[dw->WS[i]];
-  mpc_ldp_refine(m);
+  c_float miss = mpc_ldp_finish(m);
+  for (int round = 0; round < MPC_RECHECK_ROUNDS; round++) {
+    /* DAQP judges rows on its inexact u, and its factors, updated since the hot start,
+     * can be too inaccurate for the refinement (seen: rows of W missed by 0.08 in unit-row
+     * units, then 2e-6 after two steps). Then, or when the refined answer misses other
+     * rows, DAQP goes on from freshly factorized W (plus those rows); a failure keeps
+     * the answer so far. */
+    const int added = mpc_ldp_add_missed(m);
+    if (!added && !(miss > MPC_RECHECK_TOL)) break;
+    c_float x[MPC_NZ];
+    memcpy(x, dw->x, sizeof(x));
+    reset_daqp_workspace(dw);
+    if (mpc_ldp_activate(m) < 0 || mpc_ldp_solve(m) < 0) {
+      memcpy(dw->x, x, sizeof(x));
+      cold(dw); /* the next step starts afresh */
+      break;
+    }
+    m->iterations += dw->iterations;
+    miss = mpc_ldp_finish(m);
+  }
   const casadi_real* ra[2] = {p, dw->x};
   if (mpc_recover(ra, res, m->iw, m->w, 0)) return 4;
   for (int i = 0; i < 3; i++) { /* never a non-finite answer under exit flag 0 */

@@ -45,5 +45,6 @@ static inline void rinv(const Memory* m, c_float* x) {
 void mpc_ldp_prepare_rows(Memory* m); /* row scalings and d of the new QP data */
 int mpc_ldp_activate(Memory* m);      /* the guessed working set (sense ACTIVE); < 0: singular */
 int mpc_ldp_solve(Memory* m);         /* DAQP's iteration; its exit flag */
-void mpc_ldp_refine(Memory* m);       /* Newton steps on the KKT system of the working set */
+c_float mpc_ldp_finish(Memory* m);    /* x, lam of the QP, refined; the rows of W it misses by */
+int mpc_ldp_add_missed(Memory* m);    /* rows x misses join the working set; how many */
 #endif

@@ -271,8 +271,8 @@ int mpc_ldp_solve(Memory* m) {
 
 /* KKT residuals of (x, lam) on the working set W, from the unscaled QP data:
  * g = R^-T (H x + f + A_W' lam) and r_i = s_k (b_k - A_k x) for k = W_i, both in DAQP's
- * least-distance units. Returns the largest of them. */
-static c_float residual(const Memory* m, c_float* g, c_float* r) {
+ * least-distance units. Returns the largest of them; *primal, the largest |r_i|. */
+static c_float residual(const Memory* m, c_float* g, c_float* r, c_float* primal) {
   const DAQPWorkspace* w = &m->work;
   const casadi_int* sp = mpc_qp_data_sparsity_out(0);
   const casadi_int *colind = sp + 2, *row = sp + 3 + MPC_NZ;
@@ -291,6 +291,7 @@ static c_float residual(const Memory* m, c_float* g, c_float* r) {
     r[i] = w->scaling[k] * ((w->sense[k] & LOWER ? m->lb[k] : m->ub[k]) - ax);
     if (!(fabs(r[i]) <= worst)) worst = fabs(r[i]); /* NaN propagates as the worst */
   }
+  *primal = worst;
   rinv_t(m, g);
   for (int j = 0; j < MPC_NZ; j++)
     if (!(fabs(g[j]) <= worst)) worst = fabs(g[j]);
@@ -305,22 +306,23 @@ static c_float residual(const Memory* m, c_float* g, c_float* r) {
  *   S dmu = -M_W g - r,  dx = -R^-1 (g + M_W' dmu),  dlam_k = s_k dmu_k.
  * A step that raises the residual tenfold is undone (smaller rises, up to 2x seen, are the
  * rounding floor of the ~1e9 multipliers, not divergence). */
-void mpc_ldp_refine(Memory* m) {
+static c_float refine(Memory* m) {
   DAQPWorkspace* w = &m->work;
   const int na = w->n_active;
   c_float g[MPC_NZ], r[MPC_NC + 1], mu[MPC_NC + 1];
-  c_float kept_x[MPC_NZ], kept_lam[MPC_NC + 1], lowest = INFINITY;
+  c_float kept_x[MPC_NZ], kept_lam[MPC_NC + 1], lowest = INFINITY, primal, kept_primal = 0;
   for (int step = 0;; step++) {
-    const c_float now = residual(m, g, r);
+    const c_float now = residual(m, g, r, &primal);
     if (!(now < 10 * lowest)) { /* diverging (or not finite): back to the last step */
       memcpy(w->x, kept_x, sizeof(kept_x));
       memcpy(w->lam_star, kept_lam, sizeof(c_float) * na);
-      return;
+      return kept_primal;
     }
     if (now < lowest) lowest = now; /* near the rounding floor the residual jitters */
     memcpy(kept_x, w->x, sizeof(kept_x));
     memcpy(kept_lam, w->lam_star, sizeof(c_float) * na);
-    if (step == MPC_REFINE_STEPS || now == 0) return;
+    kept_primal = primal;
+    if (step == MPC_REFINE_STEPS || now == 0) return primal;
     c_float rg[MPC_NZ]; /* M_k g = s_k A_k (R^-1 g) */
     memcpy(rg, g, sizeof(rg));
     rinv(m, rg);
@@ -344,4 +346,33 @@ void mpc_ldp_refine(Memory* m) {
     rinv(m, g);
     for (int j = 0; j < MPC_NZ; j++) w->x[j] -= g[j];
   }
+}
+
+c_float mpc_ldp_finish(Memory* m) {
+  DAQPWorkspace* w = &m->work;
+  for (int i = 0; i < MPC_NZ; i++) w->x[i] = w->u[i] - w->v[i]; /* ldp2qp_solution, O(n) */
+  rinv(m, w->x);
+  for (int i = 0; i < w->n_active; i++) w->lam_star[i] *= w->scaling[w->WS[i]];
+  return refine(m);
+}
+
+/* Rows the refined x misses by more than MPC_RECHECK_TOL (in DAQP's unit-row units) are
+ * marked active, to join the working set. */
+int mpc_ldp_add_missed(Memory* m) {
+  DAQPWorkspace* work = &m->work;
+  int added = 0;
+  for (int k = 0; k < MPC_NC; k++) {
+    if (work->sense[k] & (ACTIVE | IMMUTABLE)) continue;
+    c_float ax = 0;
+    for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++)
+      ax += m->a[m->row_el[at]] * work->x[m->row_col[at]];
+    if ((ax - m->ub[k]) * work->scaling[k] > MPC_RECHECK_TOL) {
+      work->sense[k] = ACTIVE;
+      added++;
+    } else if ((m->lb[k] - ax) * work->scaling[k] > MPC_RECHECK_TOL) {
+      work->sense[k] = ACTIVE | LOWER;
+      added++;
+    }
+  }
+  return added;
 }
