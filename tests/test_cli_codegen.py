@@ -79,7 +79,11 @@ def test_bench_accuracy_quick_bounds_the_default_solver(tmp_path):
         rows = list(csv.DictReader(f))
     default = [r for r in rows if r["backend"].startswith("compiled daqp")]
     assert len(default) == 4 and all(int(r["failures"]) == 0 for r in default)
-    # the documented bound (docs/codegen.md): 1e-4 with active slacks, 1e-6 without
-    for r in default:
-        assert float(r["max_violation"]) <= (1e-4 if r["slack"] == "True" else 1e-6)
-    assert (tmp_path / "accuracy.md").read_text().startswith("# Accuracy against IPOPT")
+    # refined on DAQP's working set: exact to rounding, active slacks included
+    assert all(float(r["max_violation"]) <= 1e-9 for r in default)
+    with open(tmp_path / "parity.csv") as f:
+        (parity,) = csv.DictReader(f)
+    assert int(parity["steps"]) == 20 and int(parity["failures"]) == 0
+    assert float(parity["max_du0"]) <= 1e-6 and float(parity["max_violation"]) <= 1e-9
+    text = (tmp_path / "accuracy.md").read_text()
+    assert text.startswith("# Accuracy against IPOPT") and "## Compiled against" in text

@@ -5,7 +5,9 @@ active slacks, with and without active wheel-speed bounds) are solved by each ba
 and by IPOPT at tolerance 1e-12 (the Opti form). Per backend and class: the largest
 constraint violation, the largest |u(k) - u_ipopt(k)|, the largest relative cost above
 IPOPT's, and how many answers miss a constraint or u(k) by more than 1e-6.
-Output: ``accuracy.csv`` and ``accuracy.md``.
+Also the parity of the compiled step with the in-process one on the same formulation,
+over all classes in a random order (each compiled solve hot-started from the previous,
+different problem). Output: ``accuracy.csv``, ``parity.csv`` and ``accuracy.md``.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ SEEDS = 150
 TOL = 1e-6
 COLUMNS = ("backend", "N", "slack", "wheels", "problems", "failures", "max_violation",
            "max_du0", "max_cost_excess", "over_tol_violation", "over_tol_du0")
+PARITY_COLUMNS = ("N", "steps", "failures", "max_du0", "max_dslack", "max_violation")
 
 
 @dataclass
@@ -91,7 +94,43 @@ def measure(n: int, seeds: int, cache: Path | None = None) -> list[Row]:
     return rows
 
 
-def write_outputs(rows: list[Row], out_dir: Path, seeds: int) -> None:
+@dataclass
+class Parity:
+    N: int
+    steps: int
+    failures: int
+    max_du0: float
+    max_dslack: float
+    max_violation: float
+    """of the compiled answers"""
+
+
+def parity(n: int, seeds: int, cache: Path | None = None, seed: int = 0) -> Parity:
+    """Compiled against in-process (positions layout) on shuffled problems of every class."""
+    from ..codegen import cached_solver
+
+    structure = MpcStructure(n, "linear", True, SLOTS, "daqp")
+    compiled = cached_solver(structure, cache, lambda _: None)
+    in_process = StagewiseMpc(structure, layout="positions")
+    settings = MpcSettings()
+    problems = [random_problem(s, n, SLOTS, slack, wheels) for s in range(seeds)
+                for slack in (True, False) for wheels in (True, False)]
+    order = np.random.default_rng(seed).permutation(len(problems))
+    worst = np.zeros(3)
+    failures = 0
+    for i in order:
+        got, same = compiled.solve(settings, problems[i]), in_process.solve(settings, problems[i])
+        if not (got.success and same.success):
+            failures += 1
+            continue
+        worst = np.maximum(worst, [np.max(np.abs(got.u[0] - same.u[0])),
+                                   np.max(np.abs(got.slack - same.slack), initial=0.0),
+                                   violation_and_cost(problems[i], got)[0]])
+    return Parity(n, len(problems), failures, *map(float, worst))
+
+
+def write_outputs(rows: list[Row], out_dir: Path, seeds: int,
+                  parities: list[Parity] = ()) -> None:
     with open(out_dir / "accuracy.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(COLUMNS)
@@ -113,11 +152,24 @@ def write_outputs(rows: list[Row], out_dir: Path, seeds: int) -> None:
                      f"{'yes' if r.wheels else 'no'} | {r.failures} | {r.max_violation:.1e} | "
                      f"{r.max_du0:.1e} | {r.max_cost_excess:.1e} | {r.over_tol_violation} | "
                      f"{r.over_tol_du0} |")
+    with open(out_dir / "parity.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(PARITY_COLUMNS)
+        for q in parities:
+            w.writerow([getattr(q, c) for c in PARITY_COLUMNS])
+    lines += ["", "## Compiled against in-process (positions layout)", "",
+              "The same problems, all classes, in a random order: each compiled solve is "
+              "hot-started from a different problem.", "",
+              "| N | steps | fail | max \\|du0\\| | max \\|ds\\| | max viol (compiled) |",
+              "|---|---|---|---|---|---|"]
+    lines += [f"| {q.N} | {q.steps} | {q.failures} | {q.max_du0:.1e} | {q.max_dslack:.1e} | "
+              f"{q.max_violation:.1e} |" for q in parities]
     (out_dir / "accuracy.md").write_text("\n".join(lines) + "\n")
 
 
 def main(out_dir: Path, quick: bool = False) -> None:
     out_dir = Path(out_dir)
     seeds = 5 if quick else SEEDS
-    rows = [r for n in (HORIZONS[:1] if quick else HORIZONS) for r in measure(n, seeds)]
-    write_outputs(rows, out_dir, seeds)
+    horizons = HORIZONS[:1] if quick else HORIZONS
+    rows = [r for n in horizons for r in measure(n, seeds)]
+    write_outputs(rows, out_dir, seeds, [parity(n, seeds) for n in horizons])
