@@ -8,10 +8,10 @@ inputs are differences, ``u_i = (d_{i+1} - d_i) / tau`` (``d_0 = 0``). Why this 
 
 DAQP turns a QP into a least-distance problem with ``M = A R^-1``. Its own update forms M
 densely, O(m n^2), which was most of the step (and cubic in N) in the condensed layout.
-With this layout the generated step (:mod:`mpc_casadi.codegen.hot`) never forms M whole:
-it checks rows as ``s_k A_k (R^-1 u)`` (a bidiagonal solve and the short rows of A),
-forms only the working set's rows, keeps R while the weights stay the same, and
-hot-starts DAQP from the previous working set.
+With this layout the generated step (:mod:`mpc_casadi.codegen.hot`) never forms M:
+every product with it goes through the short rows of A, the bidiagonal R and H^-1
+(``codegen/hot_ldp.c``); it keeps R while the weights stay the same, hot-starts DAQP from
+the previous working set, and refines the answer on the working set's KKT system.
 
 Cost and constraints are those of :class:`~mpc_casadi.mpc.OptiMpc` term by term. The QP
 data are plain SX expressions: O(N) nonzeros, so the generated C stays short at any N.
