@@ -21,7 +21,6 @@ from pathlib import Path
 import casadi as ca
 
 from ..mpc import MpcStructure
-from ..positions import RECHECK_ROUNDS, RECHECK_TOL, REFINE_STEPS
 from ..stagewise import DEFAULT_LAYOUT, solver_options
 from . import hot
 from .build import BuildError, build, find_compiler
@@ -51,7 +50,6 @@ def structure_key(structure: MpcStructure, layout: str | None = None) -> str:
         "structure": asdict(structure), "layout": layout,
         "options": solver_options(structure.solver), "casadi": ca.__version__,
         "format": FORMAT_VERSION, "cc": find_compiler(), "glue": hot.template_hash(),
-        "refine": (REFINE_STEPS, RECHECK_TOL, RECHECK_ROUNDS),
     }, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 

@@ -31,9 +31,17 @@ GLUE = ("hot_daqp.h", "hot_daqp.c", "hot_ldp.c")
 SOURCES = ("mpc_qp.c", "hot_daqp.c", "hot_ldp.c")
 
 
+def _baked() -> dict[str, float]:
+    """Constants of ``mpc_step_dims.h`` that do not come from the structure."""
+    return {"MPC_PRIMAL_TOL": DAQP_SETTINGS["primal_tol"],
+            "MPC_ZERO_TOL": DAQP_SETTINGS["zero_tol"], "MPC_REFINE_STEPS": REFINE_STEPS,
+            "MPC_RECHECK_TOL": RECHECK_TOL, "MPC_RECHECK_ROUNDS": RECHECK_ROUNDS}
+
+
 def template_hash() -> str:
-    """Hash of the glue files: part of the cache key, so an edited glue is recompiled."""
-    digest = hashlib.sha256()
+    """Hash of the glue files and the constants baked in with them: part of the cache key,
+    so an edited glue or a changed constant is recompiled."""
+    digest = hashlib.sha256(repr(sorted(_baked().items())).encode())
     for name in GLUE:
         digest.update((resources.files(__package__) / name).read_bytes())
     return digest.hexdigest()[:16]
@@ -96,10 +104,7 @@ def write_sources(structure: MpcStructure, folder: Path) -> PositionsProblem:
     dims = {
         "MPC_NZ": problem.n_z, "MPC_NC": problem.n_g, "MPC_NP": problem.qp_data.size1_in(0),
         "MPC_NNZ_H": problem.qp_data.nnz_out(0), "MPC_NNZ_A": problem.qp_data.nnz_out(2),
-        "MPC_NSET": n_set, "MPC_PRIMAL_TOL": DAQP_SETTINGS["primal_tol"],
-        "MPC_ZERO_TOL": DAQP_SETTINGS["zero_tol"], "MPC_REFINE_STEPS": REFINE_STEPS,
-        "MPC_RECHECK_TOL": RECHECK_TOL, "MPC_RECHECK_ROUNDS": RECHECK_ROUNDS,
-        "MPC_SZ_IW": sz_iw, "MPC_SZ_W": sz_w,
+        "MPC_NSET": n_set, **_baked(), "MPC_SZ_IW": sz_iw, "MPC_SZ_W": sz_w,
         "MPC_SP_P": _array(ca.Sparsity.dense(problem.qp_data.size1_in(0), 1)),
         "MPC_SP_U": _array(ca.Sparsity.dense(2, n)),
         "MPC_SP_X": _array(ca.Sparsity.dense(2, n + 1)),

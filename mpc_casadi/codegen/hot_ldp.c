@@ -2,6 +2,14 @@
  * (mpc_casadi, positions layout; the step itself is in hot_daqp.c). */
 #include "hot_daqp.h"
 
+/* A_k x, over the short row k of A. */
+static c_float row_times(const Memory* m, int k, const c_float* x) {
+  c_float sum = 0;
+  for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++)
+    sum += m->a[m->row_el[at]] * x[m->row_col[at]];
+  return sum;
+}
+
 /* DAQP's least-distance data without M, O(nnz(A)) (what normalize_M and update_d do
  * densely): the scaling s_k = 1 / ||A_k R^-1|| and d_k = s_k (b_k + A_k R^-1 v). */
 void mpc_ldp_prepare_rows(Memory* m) {
@@ -207,10 +215,7 @@ static int add_violated(Memory* m) {
   int add = EMPTY_IND, upper = 0;
   for (int k = 0; k < MPC_NC; k++) {
     if (work->sense[k] & (ACTIVE | IMMUTABLE)) continue;
-    c_float au = 0;
-    for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++)
-      au += m->a[m->row_el[at]] * ru[m->row_col[at]];
-    const c_float mu = work->scaling[k] * au;
+    const c_float mu = work->scaling[k] * row_times(m, k, ru);
     c_float cand = work->dupper[k] - mu;
     if (cand < min_val && cand < ep * work->scaling[k]) {
       add = k, upper = 1, min_val = cand;
@@ -328,10 +333,7 @@ static c_float refine(Memory* m) {
     rinv(m, rg);
     for (int i = 0; i < na; i++) { /* forward: L y = -M_W g - r, then y / D */
       const int k = w->WS[i];
-      c_float sum = 0;
-      for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++)
-        sum += m->a[m->row_el[at]] * rg[m->row_col[at]];
-      sum = -r[i] - w->scaling[k] * sum;
+      c_float sum = -r[i] - w->scaling[k] * row_times(m, k, rg);
       const c_float* li = w->L + ARSUM(i);
       for (int j = 0; j < i; j++) sum -= li[j] * mu[j];
       mu[i] = sum;
@@ -363,9 +365,7 @@ int mpc_ldp_add_missed(Memory* m) {
   int added = 0;
   for (int k = 0; k < MPC_NC; k++) {
     if (work->sense[k] & (ACTIVE | IMMUTABLE)) continue;
-    c_float ax = 0;
-    for (int at = m->row_ptr[k]; at < m->row_ptr[k + 1]; at++)
-      ax += m->a[m->row_el[at]] * work->x[m->row_col[at]];
+    const c_float ax = row_times(m, k, work->x);
     if ((ax - m->ub[k]) * work->scaling[k] > MPC_RECHECK_TOL) {
       work->sense[k] = ACTIVE;
       added++;
