@@ -1,4 +1,4 @@
-"""The ``mpc-casadi`` command line (SPEC section 4).
+"""The ``mpc-casadi`` command line (README, "Command line").
 
 Exit status: 0 on success, 2 on bad input (one line on stderr naming the file, the key
 and what was expected), 1 when a run stopped on an internal error (its log is kept).
@@ -12,9 +12,18 @@ import importlib
 import sys
 from pathlib import Path
 
+from tqdm import tqdm
+
+from .base.errors import UserError
+from .base.paths import default_bench_dir, default_run_dir
 from .bench import BENCHMARKS
-from .config import Scenario, load_scenario
-from .errors import UserError
+from .codegen import build, generate
+from .codegen.generate import DRIVER, FUNCTION
+from .report.output import prepare_dir, write_run
+from .sim.adapters import build_controller, structure
+from .sim.config import Scenario, load_scenario, load_scenario_or_controller, scenario_from_dict
+from .sim.loop import run
+from .solvers import registry
 
 
 class _Parser(argparse.ArgumentParser):
@@ -55,16 +64,12 @@ def _parser() -> argparse.ArgumentParser:
 def _with_backend(scenario: Scenario, backend: str | None, source: Path) -> Scenario:
     if backend is None:
         return scenario
-    from .config import scenario_from_dict  # re-validate through the same rules
-
     data = dataclasses.asdict(scenario)
     data["controller"]["backend"] = backend
     return scenario_from_dict(data, f"{source} (with --backend)")
 
 
 def _progress(total: int):
-    from tqdm import tqdm
-
     bar = tqdm(total=total, unit="step", file=sys.stderr, leave=False, disable=None)
 
     def update(k: int, _: int) -> None:
@@ -74,9 +79,6 @@ def _progress(total: int):
 
 
 def cmd_run(args) -> int:
-    from .output import default_run_dir, prepare_dir, write_run
-    from .simulation import build_controller, run
-
     scenario = _with_backend(load_scenario(args.scenario), args.backend, args.scenario)
     out = prepare_dir(args.out or default_run_dir(scenario.name))
     controller = build_controller(scenario, cache_dir=args.cache_dir)
@@ -88,7 +90,8 @@ def cmd_run(args) -> int:
         bar.close()
     summary = write_run(result, out, plots=not args.no_plots)
     if args.animate and result.steps:
-        from .plots_avoidance import animate_run
+        # matplotlib (a plotting backend) only when an animation is asked for
+        from .report.avoidance_plots import animate_run
 
         animate_run(result, out / "animation.gif")
     print(f"{scenario.name}: {summary['steps']} steps, goal reached: {summary['goal_reached']}, "
@@ -102,23 +105,32 @@ def cmd_run(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .output import cache_root, prepare_dir
-
     if args.kind not in BENCHMARKS:
         known = ", ".join(BENCHMARKS) or "none"
         raise UserError(f"bench: unknown kind {args.kind!r}; expected one of: {known}")
-    import time
-
-    out = prepare_dir(args.out or cache_root() / "bench" / time.strftime("%Y%m%d-%H%M%S"))
+    out = prepare_dir(args.out or default_bench_dir())
     importlib.import_module(BENCHMARKS[args.kind]).main(out, quick=args.quick)
     print(f"wrote {out}")
     return 0
 
 
 def cmd_codegen(args) -> int:
-    from .codegen.command import codegen
-
-    for line in codegen(args.config, args.out):
+    """Generate, compile and describe the solver folder of a scenario's controller."""
+    s = structure(load_scenario_or_controller(args.config))
+    reason = registry.codegen_unsupported(s)
+    if reason:
+        raise UserError(f"{args.config}: controller: {reason}")
+    out = prepare_dir(args.out)
+    gen = generate(s, out)
+    build(gen, driver=True)
+    for line in (
+        f"generated the MPC step (N={s.horizon}, {s.n_slots} half-plane slots, {s.solver}, "
+        f"{gen.layout} layout) in {gen.folder}",
+        f"  C sources and header: {', '.join(gen.sources)}, {FUNCTION}.h",
+        f"  shared library:       {gen.library}",
+        f"  real-time driver:     {gen.folder / DRIVER} (try: --steps 1000 --rate 1000)",
+        f"  rebuild anywhere:     see {gen.folder / 'README.md'} or run make",
+    ):
         print(line)
     return 0
 

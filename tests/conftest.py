@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, settings
 
-from mpc_casadi.codegen.cache import CODEGEN_CACHE_ENV
-from mpc_casadi.config import Scenario, load_scenario, scenario_from_dict
+from mpc_casadi.base.paths import CODEGEN_CACHE_ENV
+from mpc_casadi.sim.config import Scenario, load_scenario, scenario_from_dict
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 

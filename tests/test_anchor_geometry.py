@@ -5,7 +5,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mpc_casadi.anchor import ObstacleFrame, potential_collisions, required_velocity
-from mpc_casadi.anchor import geometry as g
+from mpc_casadi.base import geometry as g
 
 coord = st.floats(-20, 20, allow_nan=False)
 point = st.tuples(coord, coord).map(np.array)
@@ -60,7 +60,7 @@ def test_intersect_lines_lies_on_both(p1, d1, p2, d2):
 @settings(max_examples=60)
 @given(point, point, point, point)
 def test_segment_distance_matches_dense_sampling(a0, a1, b0, b1):
-    d = g.segment_distance(a0, a1, b0, b1)
+    d = g.segment_segment_distance(a0, a1, b0, b1)
     s = np.linspace(0, 1, 400)[:, None]
     pa, pb = a0 + s * (a1 - a0), b0 + s * (b1 - b0)
     brute = np.min(np.linalg.norm(pa[:, None] - pb[None], axis=-1))

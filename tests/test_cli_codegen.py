@@ -31,7 +31,10 @@ def test_codegen_writes_a_folder_whose_driver_runs(tmp_path, capsys):
 @pytest.mark.parametrize("text,expected", [
     ("controller: {solver: ipopt}\n", "controller: solver 'ipopt' does not generate"),
     ("controller: {horizn: 3}\n", "controller.horizn: unknown key"),
-    ("controller: {velocity_constraints: quadratic, solver: ipopt}\n", "not a QP"),
+    ("controller: {velocity_constraints: quadratic, solver: superscs}\n",
+     "controller: solver 'superscs' does not generate self-contained C"),
+    ("controller: {velocity_constraints: polygon, layout: positions}\n",
+     "layout: 'positions' is a QP and holds only velocity_constraints linear or none"),
 ])
 def test_codegen_bad_config_is_one_line_and_exit_2(tmp_path, capsys, text, expected):
     config = tmp_path / "c.yaml"

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from mpc_casadi.cli import main
-from mpc_casadi.simulation import run
-from mpc_casadi.summary import summarize
+from mpc_casadi.sim.loop import run
+from mpc_casadi.report.summary import summarize
 
 
 def test_wall_scenario_meets_the_thesis_claims(thesis):
@@ -86,8 +86,8 @@ class _Exploding:
 
 
 def test_a_crash_mid_run_keeps_the_log(tmp_path, free_space):
-    from mpc_casadi.output import write_run
-    from mpc_casadi.simulation import build_controller
+    from mpc_casadi.report.output import write_run
+    from mpc_casadi.sim.adapters import build_controller
 
     result = run(free_space, _Exploding(build_controller(free_space), at=10))
     assert result.steps == 10

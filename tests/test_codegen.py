@@ -7,7 +7,6 @@ file goes to pytest's temporary folders.
 from __future__ import annotations
 
 import dataclasses
-import shlex
 import subprocess
 
 import numpy as np
@@ -24,11 +23,14 @@ from test_stagewise import (
     wheel_bound_active,
 )
 
-from mpc_casadi.backends import make_backend
-from mpc_casadi.codegen import BuildError, build, cached_solver, generate, load
+from mpc_casadi.control.backends import make_backend
+from mpc_casadi.codegen import BuildError, LoadError, build, cached_solver, generate, load
 from mpc_casadi.codegen.driver import parse_summary, write_inputs
 from mpc_casadi.codegen.generate import LIBRARY
-from mpc_casadi.mpc import MpcStructure, OptiMpc, pack_parameters
+from mpc_casadi.problem.structure import MpcStructure
+from mpc_casadi.solvers.opti import OptiMpc
+from mpc_casadi.solvers.registry import UnsupportedSolverError
+from mpc_casadi.problem.parameters import pack_parameters
 
 N, M = 5, 2
 STRUCTURE = MpcStructure(N, "linear", True, M, "daqp")
@@ -127,8 +129,7 @@ def test_unwritable_cache_falls_back_in_process(tmp_path):
 
 @pytest.mark.parametrize("structure,why", [
     (MpcStructure(N, "linear", True, M, "ipopt"), "does not generate self-contained C"),
-    (MpcStructure(N, "quadratic", True, M, "ipopt"), "not a QP"),
-    (MpcStructure(N, "polygon", True, M, "daqp"), "not in the generated formulation"),
+    (MpcStructure(N, "quadratic", True, M, "superscs"), "does not generate self-contained C"),
 ])
 def test_structures_that_do_not_generate_run_in_process(tmp_path, structure, why):
     said: list[str] = []
@@ -138,7 +139,7 @@ def test_structures_that_do_not_generate_run_in_process(tmp_path, structure, why
 
 
 def test_generate_refuses_a_plugin_without_code_generation(tmp_path):
-    with pytest.raises(ValueError, match="cannot be generated"):
+    with pytest.raises(UnsupportedSolverError, match="cannot be generated to C: solver 'ipopt'"):
         generate(MpcStructure(N, "linear", True, M, "ipopt"), tmp_path)
 
 
@@ -157,10 +158,11 @@ def test_readme_command_builds_a_driver_that_replays_recorded_steps(tmp_path, co
     reproduces the compiled step's answers on a recorded input sequence."""
     gen = generate(STRUCTURE, tmp_path / "gen")
     readme = (gen.folder / "README.md").read_text()
-    commands = [ln.strip() for ln in readme.splitlines() if ln.strip().startswith("cc ")]
-    assert len(commands) == 2
+    commands = [ln.strip() for ln in readme.splitlines()
+                if ln.strip().startswith(("cc ", "sha256sum "))]
+    assert len(commands) == 3
     for cmd in commands:
-        subprocess.run(shlex.split(cmd), cwd=gen.folder, check=True, capture_output=True)
+        subprocess.run(cmd, shell=True, cwd=gen.folder, check=True, capture_output=True)
     problems = [random_problem(s, N, M, s % 2 == 0, s % 3 == 0) for s in range(30)]
     params = np.array([pack_parameters(STRUCTURE, SETTINGS, d) for d in problems])
     write_inputs(tmp_path / "in.bin", params)
@@ -191,8 +193,6 @@ def test_driver_runs_its_synthetic_closed_loop(tmp_path):
 
 
 def test_load_refuses_a_library_of_another_structure(compiled):
-    from mpc_casadi.codegen import LoadError
-
     with pytest.raises(LoadError, match="another structure"):
         load(MpcStructure(N + 1, "linear", True, M, "daqp"), compiled.library)
 

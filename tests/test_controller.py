@@ -7,11 +7,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mpc_casadi.config import scenario_from_dict
-from mpc_casadi.controller import Controller, ControllerState, Outcome
-from mpc_casadi.model import point_position, wheel_matrix
-from mpc_casadi.mpc import StepResult
-from mpc_casadi.simulation import build_controller
+from mpc_casadi.sim.config import scenario_from_dict
+from mpc_casadi.control.controller import Controller, ControllerState, Outcome
+from mpc_casadi.base.model import point_position, wheel_matrix
+from mpc_casadi.problem.structure import StepResult
+from mpc_casadi.sim.adapters import build_controller
 
 SCENARIO = scenario_from_dict({"name": "c", "controller": {"horizon": 10},
                                "reference": {"waypoints": [[0, 0], [10, 0]]}})
@@ -82,8 +82,9 @@ class _FailingBackend:
 
 
 def test_failures_fall_back_then_brake_within_the_acceleration_limit():
-    ctrl = Controller(CTRL.structure, CTRL.settings, 0.4, 0.3, fallback_steps=3,
-                      use_position_constraints=True, backend=_FailingBackend(10, 3))
+    ctrl = Controller(structure=CTRL.structure, settings=CTRL.settings,
+                      backend=_FailingBackend(10, 3), robot_radius=0.4, safety_distance=0.3,
+                      fallback_steps=3, use_position_constraints=True)
     plan = np.tile([0.4, 0.0], (10, 1))
     state = ControllerState(plan, np.array([0.4, 0.0]))
     outcomes, speeds = [], []

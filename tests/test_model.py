@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mpc_casadi import model
+from mpc_casadi.base import model
 
 speed = st.floats(-2.0, 2.0)
 angle = st.floats(-10.0, 10.0)

@@ -9,8 +9,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mpc_casadi.model import wheel_matrix
-from mpc_casadi.mpc import MpcSettings, MpcStructure, OptiMpc, StepData
+from mpc_casadi.base.model import wheel_matrix
+from mpc_casadi.problem.structure import MpcSettings, MpcStructure, StepData
+from mpc_casadi.solvers.opti import OptiMpc
 
 N, M = 8, 3
 # Eq. 3.29 as printed (no feedforward): random references jump, their velocity is meaningless.

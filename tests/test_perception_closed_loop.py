@@ -4,14 +4,17 @@ from __future__ import annotations
 
 import dataclasses
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from mpc_casadi.config import ScenarioError, scenario_from_dict
-from mpc_casadi.constraints import assemble
+from mpc_casadi.sim.config import ScenarioError, scenario_from_dict
+from mpc_casadi.control.constraints import ConstraintParams, assemble
 from mpc_casadi.perception import social
-from mpc_casadi.simulation import build_controller, obstacle_states, run
-from mpc_casadi.summary import summarize
+from mpc_casadi.sim.adapters import build_controller
+from mpc_casadi.sim.loop import obstacle_states, run
+from mpc_casadi.report.summary import summarize
 
 
 def _with(sc, **changes):
@@ -83,11 +86,13 @@ def test_social_constraints_use_algorithm_1_margins():
     ps = social.PersonalSpace()
     pred = np.array([[0.0, 0.0]]) + np.arange(6)[:, None] * np.array([[0.1, 0.0]])
     obstacles = np.array([[4.0, 0.0, -1.0, 0.0, 0.3]])
-    planes = assemble(2, 5, 0.2, pred, obstacles, np.zeros((0, 2, 2)), 0.4, 0.2, 0.3, ps)
+    params = ConstraintParams(n_slots=2, horizon=5, tau=0.2, robot_radius=0.4, epsilon=0.2,
+                              margin=0.3, personal_space=ps)
+    planes = assemble(params, pred, obstacles, np.zeros((0, 2, 2)))
     # Head-on: Delta l_sl = frontal limit (1.2 + v + l_r / 2) - pedestrian radius.
     np.testing.assert_allclose(planes.dl[0], 1.2 + 1.0 + 0.25 - 0.3)
     assert planes.h[0, 0] @ pred[0] <= planes.l[0, 0]
-    plain = assemble(2, 5, 0.2, pred, obstacles, np.zeros((0, 2, 2)), 0.4, 0.2, 0.3)
+    plain = assemble(replace(params, personal_space=None), pred, obstacles, np.zeros((0, 2, 2)))
     np.testing.assert_allclose(plain.dl[0], 0.3)
     np.testing.assert_allclose(planes.l[0], plain.l[0], atol=1e-12)  # same tangent head-on
 
@@ -133,7 +138,7 @@ def test_commands_stay_finite_and_limited_with_a_pedestrian_on_the_robot():
 
 
 def test_laser_run_keeps_the_closest_pass_and_plots_it(thesis, tmp_path):
-    from mpc_casadi.plots import save_plots
+    from mpc_casadi.report.plots import save_plots
 
     sc = _with(thesis("thesis_5_3_wall"), sensor={"mode": "laser"}, duration=12.0)
     result = run(sc)
@@ -169,7 +174,7 @@ def test_corridor_with_pedestrians_seen_by_the_laser():
     collision, never closer to a wall than the radius, the goal reached."""
     from conftest import SCENARIOS
 
-    from mpc_casadi.config import load_scenario
+    from mpc_casadi.sim.config import load_scenario
 
     result = run(load_scenario(SCENARIOS / "laser_corridor.yaml"))
     s = summarize(result)

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mpc_casadi.constraints import segment_distance
+from mpc_casadi.base.geometry import point_segment_distance
 from mpc_casadi.perception import laser, segmentation
 
 coord = st.floats(-8.0, 8.0, allow_nan=False)
@@ -47,7 +47,7 @@ def test_every_return_lies_on_a_segment_within_range(x, y, theta, segs):
     pts = sc.points()[sc.valid]
     assert np.all(sc.ranges[sc.valid] <= 6.0)
     if len(segs) and len(pts):
-        d = np.min([segment_distance(pts, a, b) for a, b in segs], axis=0)
+        d = np.min([point_segment_distance(pts, a, b) for a, b in segs], axis=0)
         assert np.all(d < 1e-6)
 
 
@@ -111,7 +111,7 @@ def test_polyline_keeps_points_within_tolerance():
     idx = segmentation.polyline(pts, 0.02)
     assert idx[0] == 0 and idx[-1] == len(pts) - 1
     for a, b in zip(idx[:-1], idx[1:], strict=True):
-        assert np.all(segment_distance(pts[a:b + 1], pts[a], pts[b]) <= 0.02 + 1e-12)
+        assert np.all(point_segment_distance(pts[a:b + 1], pts[a], pts[b]) <= 0.02 + 1e-12)
 
 
 def test_a_cluster_across_the_scan_seam_is_one_cluster():

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mpc_casadi.constraints import wall_line
+from mpc_casadi.control.constraints import wall_line
 from mpc_casadi.perception import laser, lines, pipeline, segmentation, tracking
 
 coord = st.floats(-6.0, 6.0, allow_nan=False)

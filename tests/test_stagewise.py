@@ -15,9 +15,12 @@ from hypothesis import strategies as st
 
 from mpc_casadi.bench import problems as problems_
 from mpc_casadi.bench.problems import random_problem
-from mpc_casadi.model import wheel_matrix
-from mpc_casadi.mpc import MpcSettings, MpcStructure, OptiMpc, StepData
-from mpc_casadi.stagewise import StagewiseMpc
+from mpc_casadi.base.model import wheel_matrix
+from mpc_casadi.problem.structure import MpcSettings, MpcStructure, StepData
+from mpc_casadi.solvers.opti import OptiMpc
+from mpc_casadi.solvers.registry import UnsupportedSolverError
+from mpc_casadi.solvers.stagewise import StagewiseProblem
+from mpc_casadi.solvers.factory import FunctionMpc, make_problem
 
 SETTINGS = MpcSettings()
 TOL = 1e-6
@@ -38,8 +41,9 @@ def opti(n: int, m: int, accel: bool = True, velocity: str = "linear") -> OptiMp
 
 @cache
 def lowlevel(n: int, m: int, solver: str, layout: str | None, accel: bool = True,
-             velocity: str = "linear") -> StagewiseMpc:
-    return StagewiseMpc(MpcStructure(n, velocity, accel, m, solver), layout=layout)
+             velocity: str = "linear") -> FunctionMpc:
+    """The in-process step of a low-level layout (None: the solver's compiled default)."""
+    return FunctionMpc.of(make_problem(MpcStructure(n, velocity, accel, m, solver), layout))
 
 
 def wheel_bound_active(data: StepData, u: np.ndarray) -> bool:
@@ -143,11 +147,13 @@ def test_random_problems_exercise_active_slacks_and_wheel_bounds():
     assert slack_active >= 15 and wheel_active >= 15
 
 
-def test_quadratic_velocity_is_refused():
+def test_quadratic_velocity_is_refused_by_the_qp_layouts():
     with pytest.raises(ValueError, match="not a QP"):
-        StagewiseMpc(MpcStructure(4, "quadratic", True, 1, "daqp"))
+        StagewiseProblem(MpcStructure(4, "quadratic", True, 1, "daqp"), "sparse")
+    with pytest.raises(UnsupportedSolverError, match="second-order cone"):
+        make_problem(MpcStructure(4, "quadratic", True, 1, "daqp"), "positions")
 
 
 def test_hpipm_needs_the_ocp_layout():
-    with pytest.raises(ValueError, match="ocp"):
-        StagewiseMpc(MpcStructure(4, "linear", True, 1, "hpipm"), layout="sparse")
+    with pytest.raises(UnsupportedSolverError, match="layouts ocp, not 'sparse'"):
+        make_problem(MpcStructure(4, "linear", True, 1, "hpipm"), "sparse")

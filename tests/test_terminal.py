@@ -5,7 +5,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mpc_casadi.terminal import lyapunov_residual, riccati_terminal_weight, terminal_scalar
+from mpc_casadi.problem.terminal import lyapunov_residual, riccati_terminal_weight, terminal_scalar
 
 
 @given(st.floats(0.1, 10), st.floats(0.1, 50), st.floats(0.01, 1.0))

@@ -11,16 +11,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mpc_casadi.cli import main
-from mpc_casadi.config import ScenarioError, scenario_from_dict
-from mpc_casadi.controller import Controller, Outcome
-from mpc_casadi.model import point_position, wheel_matrix
-from mpc_casadi.mpc import MpcSettings, MpcStructure, OptiMpc, StepData, StepResult
-from mpc_casadi.velocity import (
-    UnsupportedSolverError,
-    polygon_conservatism,
-    polygon_normals,
-    polygon_offset,
-)
+from mpc_casadi.codegen import cached_solver
+from mpc_casadi.sim.config import ScenarioError, scenario_from_dict
+from mpc_casadi.control.controller import Controller, Outcome
+from mpc_casadi.base.model import point_position, wheel_matrix
+from mpc_casadi.problem.structure import MpcSettings, MpcStructure, StepData, StepResult
+from mpc_casadi.solvers.opti import OptiMpc
+from mpc_casadi.solvers.registry import UnsupportedSolverError
+from mpc_casadi.problem.velocity import polygon_conservatism, polygon_normals, polygon_offset
 
 N, M = 8, 3
 SETTINGS = MpcSettings(feedforward=0.0)
@@ -135,12 +133,12 @@ def test_polygon_geometry():
 
 @pytest.mark.slow
 def test_compiled_sqpmethod_matches_in_process(tmp_path):
-    from mpc_casadi.bench.compiled_step import FunctionMpc
-
+    # The quadratic constraint generates to C through the Opti form (sqpmethod over DAQP).
     mpc = solver("quadratic", "sqpmethod")
-    compiled = FunctionMpc.compiled(mpc, tmp_path / "build")
-    assert sorted(p.name for p in (tmp_path / "build").iterdir()) == [
-        "mpc_step.c", "mpc_step.h", "mpc_step.so"]  # only where it was told
+    compiled = cached_solver(mpc.structure, tmp_path / "build", lambda _: None)
+    assert compiled.structure.layout == "opti"
+    folders = list((tmp_path / "build").iterdir())  # only where it was told
+    assert len(folders) == 1 and (folders[0] / "libmpc_step.so").is_file()
     for seed in range(5):
         data = far_problem(seed)
         a, b = mpc.solve(SETTINGS, data), compiled.solve(SETTINGS, data)
@@ -192,6 +190,11 @@ def test_polygon_sides_are_validated():
         scenario_from_dict(doc, "p.yaml")
 
 
+def controller(structure: MpcStructure, backend) -> Controller:
+    return Controller(structure=structure, settings=SETTINGS, backend=backend, robot_radius=0.4,
+                      safety_distance=0.3, fallback_steps=5, use_position_constraints=False)
+
+
 class _Fixed:
     """A backend that answers a fixed plan."""
 
@@ -211,14 +214,14 @@ def test_controller_rejects_an_answer_outside_the_velocity_set(velocity, sides):
     u = np.tile([speed, 0.0], (N, 1))
     structure = MpcStructure(N, velocity, False, M, "ipopt" if velocity != "polygon" else "daqp",
                              sides)
-    ctrl = Controller(structure, SETTINGS, 0.4, 0.3, 5, False, backend=_Fixed(u))
+    ctrl = controller(structure, _Fixed(u))
     pose = np.zeros(3)
     state = ctrl.initial_state()
     out, _ = ctrl.step(state, pose, point_position(pose, 0.2), np.zeros((N + 1, 2)),
                        np.zeros((0, 5)), np.zeros((0, 2, 2)))
     assert out.outcome == Outcome.FALLBACK
     inside = np.tile([0.9 * V_MAX * polygon_offset(sides), 0.0], (N, 1))
-    ok = Controller(structure, SETTINGS, 0.4, 0.3, 5, False, backend=_Fixed(inside))
+    ok = controller(structure, _Fixed(inside))
     out, _ = ok.step(state, pose, point_position(pose, 0.2), np.zeros((N + 1, 2)),
                      np.zeros((0, 5)), np.zeros((0, 2, 2)))
     assert out.outcome == Outcome.SOLVED

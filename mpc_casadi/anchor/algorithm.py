@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..base.geometry import norm, polyline_samples, segment_segment_distance
 from .collision import (
     MIN_OBSTACLE_SPEED,
     CorridorPoints,
@@ -32,7 +33,6 @@ from .collision import (
     partitions,
     required_velocity,
 )
-from .geometry import norm, polyline_samples, segment_distance
 
 #: A tangent with 1 - cos(theta) below this (touching E at its front, parallel to l_b) is
 #: not used: it would meet l_b far away.
@@ -304,7 +304,7 @@ def is_free_map(corners: np.ndarray, segments: np.ndarray, robot_radius: float) 
         return True
     walls = segments[near]
     a0, a1 = corners[:-1, None, :], corners[1:, None, :]
-    d = segment_distance(a0, a1, walls[None, :, 0, :], walls[None, :, 1, :])
+    d = segment_segment_distance(a0, a1, walls[None, :, 0, :], walls[None, :, 1, :])
     return bool(np.all(d >= robot_radius))
 
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import TINY, back_point
+from ..base.geometry import TINY, back_point
 
 #: Obstacle speeds below this are not handled by anchor points [m/s]: the corridor of
 #: Eq. 4.19 needs a direction of motion and t_c (Eq. 4.22) would be unbounded.

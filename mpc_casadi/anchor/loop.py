@@ -73,15 +73,3 @@ class AnchorLoop:
             "merging_target": np.asarray(star, float),
             "time": np.float64(elapsed),
         }
-
-    @classmethod
-    def from_scenario(cls, scenario, samples: np.ndarray) -> AnchorLoop:
-        """For a scenario (``mpc_casadi.config.Scenario``) and its reference ``samples``
-        from t = 0 every tau."""
-        rob, c = scenario.robot, scenario.controller
-        params = AnchorParams(tau=c.tau, speed=scenario.reference.speed,
-                              robot_radius=rob.radius,
-                              safety_distance=scenario.avoidance.safety_distance,
-                              point_offset=rob.epsilon)
-        return cls(params, c.horizon, np.asarray(samples, float),
-                   len(scenario.obstacles))

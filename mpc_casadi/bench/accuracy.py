@@ -19,8 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..mpc import MpcSettings, MpcStructure, OptiMpc
-from ..stagewise import StagewiseMpc
+from ..codegen import cached_solver
+from ..problem.structure import MpcSettings, MpcStructure
+from ..solvers.factory import in_process
+from ..solvers.opti import OptiMpc
 from .problems import random_problem, violation_and_cost
 
 HORIZONS = (5, 20)
@@ -49,16 +51,14 @@ class Row:
 
 def backends(n: int, cache: Path | None) -> dict[str, Callable]:
     """Name -> solve(settings, data) of every backend measured (the default first)."""
-    from ..codegen import cached_solver
-
-    def structure(solver: str) -> MpcStructure:
-        return MpcStructure(n, "linear", True, SLOTS, solver)
+    def structure(solver: str, layout: str = "auto") -> MpcStructure:
+        return MpcStructure(n, "linear", True, SLOTS, solver, layout=layout)
 
     return {
         "compiled daqp (positions, hot start)":
             cached_solver(structure("daqp"), cache, lambda _: None).solve,
-        "in-process daqp (positions)": StagewiseMpc(structure("daqp"), layout="positions").solve,
-        "in-process daqp (condensed)": StagewiseMpc(structure("daqp"), layout="condensed").solve,
+        "in-process daqp (positions)": in_process(structure("daqp", "positions")).solve,
+        "in-process daqp (condensed)": in_process(structure("daqp", "condensed")).solve,
         "opti daqp": OptiMpc(structure("daqp")).solve,
     }
 
@@ -107,11 +107,9 @@ class Parity:
 
 def parity(n: int, seeds: int, cache: Path | None = None, seed: int = 0) -> Parity:
     """Compiled against in-process (positions layout) on shuffled problems of every class."""
-    from ..codegen import cached_solver
-
-    structure = MpcStructure(n, "linear", True, SLOTS, "daqp")
+    structure = MpcStructure(n, "linear", True, SLOTS, "daqp", layout="positions")
     compiled = cached_solver(structure, cache, lambda _: None)
-    in_process = StagewiseMpc(structure, layout="positions")
+    same_layout = in_process(structure)
     settings = MpcSettings()
     problems = [random_problem(s, n, SLOTS, slack, wheels) for s in range(seeds)
                 for slack in (True, False) for wheels in (True, False)]
@@ -119,7 +117,7 @@ def parity(n: int, seeds: int, cache: Path | None = None, seed: int = 0) -> Pari
     worst = np.zeros(3)
     failures = 0
     for i in order:
-        got, same = compiled.solve(settings, problems[i]), in_process.solve(settings, problems[i])
+        got, same = compiled.solve(settings, problems[i]), same_layout.solve(settings, problems[i])
         if not (got.success and same.success):
             failures += 1
             continue

@@ -19,13 +19,15 @@ import csv
 import dataclasses
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 
-from ..config import Scenario, load_scenario, scenario_from_dict
-from ..errors import UserError
-from ..reference import TimedPath
-from ..simulation import RunResult, run
-from ..summary import obstacle_distances, summarize
+from ..base.errors import UserError
+from ..report.avoidance_plots import plot_avoidance_snapshots
+from ..report.summary import obstacle_distances, summarize
+from ..sim.config import Scenario, load_scenario, scenario_from_dict
+from ..sim.loop import RunResult, run
+from ..sim.reference import TimedPath
 
 SCENARIOS = ("thesis_5_5_crossing", "thesis_5_6_fast_crossing", "thesis_5_7_three",
              "thesis_5_7_opposite")
@@ -117,10 +119,6 @@ def write_table(rows: list[dict], out_dir: Path) -> None:
 
 
 def plot_scenario(name: str, results: dict[str, RunResult], out_dir: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    from ..plots_avoidance import plot_avoidance_snapshots
-
     anchor = results.get("anchor")
     if anchor is not None and anchor.steps:
         fig = plot_avoidance_snapshots(anchor)

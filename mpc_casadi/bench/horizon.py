@@ -16,15 +16,23 @@ import csv
 import subprocess
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 
-from ..backends import MpcBackend
-from ..config import Scenario, scenario_from_dict
-from ..mpc import MpcSettings, MpcStructure, OptiMpc, StepData, StepResult, pack_parameters
-from ..stagewise import StagewiseMpc
+from ..codegen import cached_solver
+from ..codegen.build import build
+from ..codegen.driver import parse_summary, write_inputs
+from ..codegen.generate import generate
+from ..control.backends import MpcBackend, make_backend
+from ..problem.parameters import pack_parameters
+from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
+from ..sim import adapters
+from ..sim.config import Scenario, scenario_from_dict
+from ..sim.loop import run
+from ..solvers.factory import in_process
 
 HORIZONS = (5, 10, 15, 20, 30, 40, 60)
 QUICK_HORIZONS = (5, 10)
@@ -69,13 +77,10 @@ class _Recorder:
 def record(horizon: int, steps: int, cache: Path | None,
            notify: Callable[[str], None]) -> tuple[MpcStructure, list]:
     """Run the closed loop at this N and return the solver inputs of every step."""
-    from ..backends import make_backend
-    from ..simulation import build_controller, run
-
     scenario = bench_scenario(horizon, steps)
-    structure = MpcStructure.from_config(scenario.controller)
+    structure = adapters.structure(scenario)
     recorder = _Recorder(make_backend(structure, "compiled", cache, notify))
-    run(scenario, build_controller(scenario, recorder))
+    run(scenario, adapters.build_controller(scenario, recorder))
     return structure, recorder.calls[:steps]
 
 
@@ -118,20 +123,12 @@ def _row(backend, solver, layout, n, times, failures, worst) -> Row:
 
 def _in_process(structure: MpcStructure, quick: bool):
     """(solver, layout, factory) of the in-process backends."""
-    def opti(solver):
-        return lambda: OptiMpc(MpcStructure(structure.horizon, structure.velocity_constraints,
-                                            structure.acceleration_constraints,
-                                            structure.n_slots, solver))
+    def make(solver: str, layout: str):
+        return lambda: in_process(replace(structure, solver=solver, layout=layout))
 
-    def low(solver):
-        return lambda: StagewiseMpc(MpcStructure(
-            structure.horizon, structure.velocity_constraints,
-            structure.acceleration_constraints, structure.n_slots, solver))
-
-    out = [("daqp", "opti", opti("daqp")), ("osqp", "opti", opti("osqp")),
-           ("ipopt", "opti", opti("ipopt")), ("daqp", "positions", low("daqp")),
-           ("hpipm", "ocp", low("hpipm")), ("qrqp", "sparse", low("qrqp"))]
-    return out[:3] if quick else out
+    out = [("daqp", "opti"), ("osqp", "opti"), ("ipopt", "opti"), ("daqp", "positions"),
+           ("hpipm", "ocp"), ("qrqp", "sparse")]
+    return [(s, lay, make(s, lay)) for s, lay in (out[:3] if quick else out)]
 
 
 #: Compiled (solver, layout) pairs; the first is the default.
@@ -142,10 +139,6 @@ COMPILED = (("daqp", "positions"), ("daqp", "condensed"), ("hpipm", "ocp"), ("os
 def c_driver(structure: MpcStructure, calls, workdir: Path, rate: float = 1000.0,
              layout: str | None = None):
     """Replay the recorded steps in the standalone C driver; its summary numbers."""
-    from ..codegen.build import build
-    from ..codegen.driver import parse_summary, write_inputs
-    from ..codegen.generate import generate
-
     folder = workdir / f"{structure.solver}-{layout}-N{structure.horizon}"
     gen = generate(structure, folder, layout)
     build(gen, driver=True)
@@ -165,8 +158,6 @@ def c_driver(structure: MpcStructure, calls, workdir: Path, rate: float = 1000.0
 
 def run_benchmark(out_dir: Path, horizons=HORIZONS, steps=STEPS, quick=False,
                   cache: Path | None = None, log: Callable[[str], None] = print) -> list[Row]:
-    from ..codegen import cached_solver
-
     rows: list[Row] = []
     work = out_dir / "generated"
     for n in horizons:
@@ -175,9 +166,8 @@ def run_benchmark(out_dir: Path, horizons=HORIZONS, steps=STEPS, quick=False,
         default = cached_solver(structure, cache, log)
         reference = [default.solve(s, d).u[0] for s, d in calls]
         for solver, layout in COMPILED[:1] if quick else COMPILED:
-            st = MpcStructure(n, structure.velocity_constraints,
-                              structure.acceleration_constraints, structure.n_slots, solver)
-            backend = cached_solver(st, cache, log, layout)
+            st = replace(structure, solver=solver, layout=layout)
+            backend = cached_solver(st, cache, log)
             rows.append(_row("compiled", solver, layout, n,
                              *time_backend(backend, calls, reference)))
             u0, ok, times = c_driver(st, calls, work, layout=layout)
@@ -273,11 +263,6 @@ def speedups(cell: dict, ns: list[int]) -> list[str]:
 
 
 def _plot(rows, keys, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     fig, ax = plt.subplots(figsize=(9, 6))
     # colour per solver and layout, line style per backend: the series stay apart
     solvers = list(dict.fromkeys(k[1:] for k in keys))

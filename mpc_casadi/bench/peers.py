@@ -21,7 +21,7 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")  # do-mpc warns about its optional features on import
     import do_mpc
 
-from ..mpc import MpcSettings, StepData, StepResult
+from ..problem.structure import MpcSettings, StepData, StepResult
 
 
 class DoMpcBackend:

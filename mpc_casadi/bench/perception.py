@@ -22,9 +22,11 @@ import csv
 import time
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 from ..perception import laser, pipeline, social, tracking
+from ..report.perception_plots import plot_scan
 
 HALF = 8.0
 ROOM = np.array([[[-HALF, -HALF], [HALF, -HALF]], [[HALF, -HALF], [HALF, HALF]],
@@ -133,11 +135,7 @@ def main(out_dir: Path, quick: bool = False) -> None:
         "(less disturbed by other load than the wall-clock columns).\n\n"
         + "\n".join(lines) + "\n")
     if last is not None:
-        from ..perception.plots import plot_scan
-
         ax = plot_scan(last[0], ROOM, truth=last[1])
         ax.figure.savefig(out_dir / "perception.png", dpi=110)
-        import matplotlib.pyplot as plt
-
         plt.close(ax.figure)
     print((out_dir / "perception.md").read_text())

@@ -9,8 +9,9 @@ from functools import cache
 
 import numpy as np
 
-from ..mpc import MpcSettings, MpcStructure, StepData, StepResult, pack_parameters
-from ..stagewise import StagewiseProblem
+from ..problem.parameters import pack_parameters
+from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
+from ..solvers.stagewise import StagewiseProblem
 
 
 def random_problem(seed: int, n: int, m: int, violated: bool, far: bool,

@@ -15,11 +15,16 @@ import csv
 import dataclasses
 from pathlib import Path
 
-import numpy as np
+import matplotlib
 
-from ..config import AvoidanceConfig, load_scenario
-from ..simulation import run
-from ..summary import summarize
+matplotlib.use("Agg")  # files only
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..report.summary import summarize  # noqa: E402
+from ..sim.config import AvoidanceConfig, load_scenario  # noqa: E402
+from ..sim.loop import run  # noqa: E402
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent.parent / "scenarios"
 SCENARIOS = ("thesis_5_3_wall", "thesis_5_5_crossing", "thesis_5_6_fast_crossing",
@@ -84,11 +89,6 @@ def main(out_dir: Path, quick: bool = False) -> None:
         "Thesis scenarios with ground truth against the simulated laser (2 cm noise, 2 % "
         "dropouts). Clearances in m (robot and obstacle radii subtracted), times in s.\n\n"
         + "\n".join(md) + "\n")
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     fig, ax = plt.subplots(figsize=(9, 4))
     labels = [f"{r['scenario'].removeprefix('thesis_')}\n{r['sensor']}/{r['method']}/{r['seed']}"
               for r in table]

@@ -36,18 +36,22 @@ import csv
 import dataclasses
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from ..config import Scenario, load_scenario, scenario_from_dict
-from ..errors import UserError
-from ..model import wheel_matrix
-from ..mpc import MpcSettings, MpcStructure, OptiMpc, StepData, StepResult
-from ..simulation import RunResult, build_controller, run
-from ..summary import summarize
-from .compiled_step import FunctionMpc
+from ..base.errors import UserError
+from ..base.model import wheel_matrix
+from ..codegen import cached_solver
+from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
+from ..report.summary import summarize
+from ..sim import adapters
+from ..sim.config import Scenario, load_scenario, scenario_from_dict
+from ..sim.loop import RunResult, run
+from ..solvers.factory import FunctionMpc, in_process, make_problem
+from . import velocity_report
+from .velocity_report import SUFFIX
 
 SCENARIOS = ("thesis_5_3_wall", "thesis_5_5_crossing")
 HORIZONS = (10, 20, 40)
@@ -59,9 +63,6 @@ COLUMNS = ("scenario", "formulation", "solver", "backend", "N", "steps", "failur
 RATIO_COLUMNS = ("scenario", "quadratic_solver", "linear_solver", "backend", "N", "steps",
                  "ratio_median", "ratio_p10", "ratio_p90", "quadratic_median_us",
                  "linear_median_us")
-
-
-SUFFIX = {"opti": "", "function": " (fn)", "compiled": " (C)"}
 
 
 @dataclass(frozen=True)
@@ -187,15 +188,17 @@ class Backends:
         self._cache: dict[tuple[MpcStructure, str], object] = {}
 
     def get(self, structure: MpcStructure, backend: str):
+        """``opti``: Opti.solve; ``function``: the Opti form's step Function in-process;
+        ``compiled``: the same Function generated to C (codegen's own path)."""
         key = (structure, backend)
         if key not in self._cache:
-            mpc = OptiMpc(structure)
+            opti_form = replace(structure, layout="opti")
             if backend == "compiled":
-                folder = self.build_dir / (
-                    f"{structure.velocity_constraints}_{structure.solver}_N{structure.horizon}")
-                mpc = FunctionMpc.compiled(mpc, folder)
+                mpc = cached_solver(opti_form, self.build_dir, lambda _: None)
             elif backend == "function":
-                mpc = FunctionMpc.in_process(mpc)
+                mpc = FunctionMpc.of(make_problem(opti_form))
+            else:
+                mpc = in_process(opti_form)
             self._cache[key] = mpc
         return self._cache[key]
 
@@ -203,9 +206,9 @@ class Backends:
 def measure(scenario: Scenario, case: Case, backends: Backends) -> tuple[dict, RunResult,
                                                                          Recorder]:
     """One closed loop and its CSV row."""
-    structure = MpcStructure.from_config(scenario.controller)
+    structure = adapters.structure(scenario)
     rec = Recorder(backends.get(structure, case.backend))
-    result = run(scenario, build_controller(scenario, backend=rec))
+    result = run(scenario, adapters.build_controller(scenario, backend=rec))
     if result.error:
         raise RuntimeError(f"{scenario.name} {case.label}: {result.error}")
     log, rob = result.log, scenario.robot
@@ -232,7 +235,7 @@ def measure(scenario: Scenario, case: Case, backends: Backends) -> tuple[dict, R
     return row, result, rec
 
 
-def _asked_wheels(rec: Recorder, scenario: Scenario) -> np.ndarray:
+def asked_wheels(rec: Recorder, scenario: Scenario) -> np.ndarray:
     """Wheel speeds (steps, 2) of the optimiser's first inputs (NaN where it failed)."""
     rob = scenario.robot
     a = wheel_matrix(np.asarray(rec.theta), rob.epsilon, rob.wheel_radius, rob.wheel_distance)
@@ -241,7 +244,7 @@ def _asked_wheels(rec: Recorder, scenario: Scenario) -> np.ndarray:
 
 def _asked_ratio(rec: Recorder, scenario: Scenario) -> np.ndarray:
     rob = scenario.robot
-    w = np.abs(_asked_wheels(rec, scenario)).max(axis=1) / (rob.v_max / rob.wheel_radius)
+    w = np.abs(asked_wheels(rec, scenario)).max(axis=1) / (rob.v_max / rob.wheel_radius)
     return np.where(np.isfinite(w), w, 0.0)
 
 
@@ -259,11 +262,11 @@ def ratio_rows(base: Scenario, horizon: int, backends: Backends, duration: float
         if not quads:
             continue
         sc = configure(base, Case("linear", "daqp", backend), horizon, duration)
-        driver = backends.get(MpcStructure.from_config(sc.controller), backend)
-        others = {c.solver: backends.get(MpcStructure.from_config(
-            configure(base, c, horizon, duration).controller), backend) for c in quads}
+        driver = backends.get(adapters.structure(sc), backend)
+        others = {c.solver: backends.get(adapters.structure(
+            configure(base, c, horizon, duration)), backend) for c in quads}
         shadow = Shadow(driver, others)
-        run(sc, build_controller(sc, backend=shadow))
+        run(sc, adapters.build_controller(sc, backend=shadow))
         lin = np.asarray(shadow.times["driver"])
         for name in others:
             q = np.asarray(shadow.times[name])
@@ -283,8 +286,6 @@ def ratio_rows(base: Scenario, horizon: int, backends: Backends, duration: float
 
 def main(out_dir: Path, quick: bool = False) -> None:
     """Run the benchmark; write velocity.csv, velocity_ratio.csv, velocity.md and plots."""
-    from . import velocity_report
-
     out_dir = Path(out_dir)
     horizons = HORIZONS[:1] if quick else HORIZONS
     duration = 3.0 if quick else None
@@ -303,7 +304,7 @@ def main(out_dir: Path, quick: bool = False) -> None:
                 print(f"{name} N={n} {case.label}: median {row['median_us']:.0f} us, "
                       f"failures {row['failures']}", flush=True)
                 if n == plot_n:
-                    kept[(name, case.label)] = (result, rec)
+                    kept[(name, case.label)] = (result, asked_wheels(rec, result.scenario))
     wall = thesis_scenario(SCENARIOS[0])
     quadratic = [c for c in all_cases if c.formulation == "quadratic"]
     for n in horizons:

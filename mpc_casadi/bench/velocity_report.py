@@ -14,8 +14,10 @@ matplotlib.use("Agg")  # files only
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ..plots import plot_loop_time, plot_trajectory, plot_velocity  # noqa: E402
-from .velocity import SUFFIX, _asked_wheels  # noqa: E402
+from ..report.plots import plot_loop_time, plot_trajectory, plot_velocity  # noqa: E402
+
+#: Label suffix of each backend of ``bench velocity``.
+SUFFIX = {"opti": "", "function": " (fn)", "compiled": " (C)"}
 
 
 def _fmt(v, digits=3) -> str:
@@ -68,10 +70,11 @@ def _save(fig, path: Path) -> None:
     plt.close(fig)
 
 
-def _wheels(result, rec, ax) -> None:
-    """Wheel speeds the optimiser asked for, and the ones commanded, against the bounds."""
+def _wheels(result, asked, ax) -> None:
+    """Wheel speeds the optimiser asked for (``asked`` (steps, 2), NaN where it failed), and
+    the ones commanded, against the bounds."""
     rob, log = result.scenario.robot, result.log
-    asked = _asked_wheels(rec, result.scenario)[: result.steps]
+    asked = asked[: result.steps]
     t = log["t"][: len(asked)]
     ax.plot(t, asked[:, 1], color="tab:blue", lw=0.8, alpha=0.5, label="$\\omega_L$ asked")
     ax.plot(t, asked[:, 0], color="tab:orange", lw=0.8, alpha=0.5, label="$\\omega_R$ asked")
@@ -91,11 +94,11 @@ def write_plots(out_dir: Path, rows: list[dict], ratios: list[dict], kept: dict,
         items = [(label, v) for (s, label), v in kept.items() if s == scenario]
         for kind in ("velocity", "wheel_speeds", "loop_time"):
             fig, axes = _grid(len(items))
-            for ax, (label, (result, rec)) in zip(axes, items, strict=False):
+            for ax, (label, (result, asked)) in zip(axes, items, strict=False):
                 if kind == "velocity":
                     plot_velocity(result, ax)
                 elif kind == "wheel_speeds":
-                    _wheels(result, rec, ax)
+                    _wheels(result, asked, ax)
                 else:
                     plot_loop_time(result, ax)
                 ax.set_title(label, fontsize="small")

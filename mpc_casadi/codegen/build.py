@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import subprocess
 from pathlib import Path
 
-from ..errors import UserError
+from ..base.errors import UserError
 from .generate import Generated
 
 #: Environment variable naming the C compiler (default: cc).
@@ -54,7 +55,23 @@ def build(gen: Generated, driver: bool = False) -> Path:
     cmd = gen.library_command(cc)
     cmd[cmd.index("-o") + 1] = tmp.name
     _run(cmd, gen.folder, "generated MPC step")
+    # the format of sha256sum, so `sha256sum -c` checks it too
+    checksum_path(gen.library).write_text(f"{file_checksum(tmp)}  {gen.library.name}\n")
     os.replace(tmp, gen.library)  # a half-written library is never left under the real name
     if driver:
         _run(gen.driver_command(cc), gen.folder, "real-time driver")
     return gen.library
+
+
+def checksum_path(library: Path) -> Path:
+    """Where the library's SHA-256, written at build time, is kept."""
+    return library.with_name(library.name + ".sha256")
+
+
+def file_checksum(path: Path) -> str:
+    """SHA-256 of a file's bytes (hex)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()

@@ -1,9 +1,11 @@
 """Generated solvers cached by structure: generate and compile once, reuse afterwards.
 
-The folder of a structure is named by a hash of everything baked into the C (the
-:class:`MpcStructure`, the layout, the solver options, casadi's version, the compiler and
-this package's generation format). Weights, limits and step data are runtime inputs, so
-changing them reuses the same library.
+The folder of a structure is named by a hash of everything baked into the C: the
+:class:`~mpc_casadi.problem.structure.MpcStructure` (layout resolved), casadi's version, the
+compiler, and the source of every module that formulates or generates the QP (the layers
+``base``, ``problem``, ``solvers`` and ``codegen``, templates included). An edit to the
+formulation can never reuse an old library. Weights, limits and step data are runtime
+inputs, so changing them reuses the same library.
 """
 
 from __future__ import annotations
@@ -15,43 +17,52 @@ import shutil
 import tempfile
 import time
 from collections.abc import Callable
-from dataclasses import asdict
+from dataclasses import asdict, replace
+from functools import cache
 from pathlib import Path
 
 import casadi as ca
 
-from ..mpc import MpcStructure
-from ..stagewise import DEFAULT_LAYOUT, solver_options
-from . import hot
+from ..base.paths import codegen_cache
+from ..problem.structure import MpcStructure
+from ..solvers import registry
 from .build import BuildError, build, find_compiler
-from .generate import FORMAT_VERSION, LIBRARY, generate
+from .generate import LIBRARY, generate
 from .load import CompiledMpc, LoadError, load
 
-#: Environment variable overriding the folder of generated solvers.
-CODEGEN_CACHE_ENV = "MPC_CASADI_CODEGEN_CACHE"
+#: Sub-packages of mpc_casadi whose source is part of the cache key.
+FORMULATION_PACKAGES = ("base", "problem", "solvers", "codegen")
+#: The package's own folder.
+PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 
 
-def cache_dir(override: Path | str | None = None) -> Path:
-    """Where generated solvers live: ``override``, $MPC_CASADI_CODEGEN_CACHE, or
-    ``<mpc_casadi cache>/codegen``."""
-    if override is not None:
-        return Path(override)
-    if os.environ.get(CODEGEN_CACHE_ENV):
-        return Path(os.environ[CODEGEN_CACHE_ENV])
-    from ..output import cache_root  # late: output imports the simulation
+@cache
+def formulation_hash(root: Path = PACKAGE_ROOT) -> str:
+    """Hash of the source files (Python, C, templates) of :data:`FORMULATION_PACKAGES`
+    under the package folder ``root``."""
+    digest = hashlib.sha256()
+    for package in FORMULATION_PACKAGES:
+        for path in sorted((Path(root) / package).rglob("*")):
+            if path.is_file() and "__pycache__" not in path.parts:
+                digest.update(str(path.relative_to(root)).encode() + b"\0")
+                digest.update(path.read_bytes() + b"\0")
+    return digest.hexdigest()[:16]
 
-    return cache_root() / "codegen"
 
-
-def structure_key(structure: MpcStructure, layout: str | None = None) -> str:
+def structure_key(structure: MpcStructure, layout: str | None = None,
+                  root: Path = PACKAGE_ROOT) -> str:
     """Hash of everything that is baked into the generated library."""
-    layout = layout or DEFAULT_LAYOUT.get(structure.solver, "")
-    blob = json.dumps({
-        "structure": asdict(structure), "layout": layout,
-        "options": solver_options(structure.solver), "casadi": ca.__version__,
-        "format": FORMAT_VERSION, "cc": find_compiler(), "glue": hot.template_hash(),
-    }, sort_keys=True, default=str)
+    resolved = _resolved(structure, layout)
+    blob = json.dumps({"structure": asdict(resolved), "casadi": ca.__version__,
+                       "cc": find_compiler(), "source": formulation_hash(Path(root))},
+                      sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _resolved(structure: MpcStructure, layout: str | None) -> MpcStructure:
+    if layout is not None:
+        structure = replace(structure, layout=layout)
+    return replace(structure, layout=registry.resolve_layout(structure, compiled=True))
 
 
 def _writable(root: Path) -> None:
@@ -63,18 +74,20 @@ def _writable(root: Path) -> None:
         raise BuildError(f"cache folder {root} is not writable ({err.strerror})") from None
 
 
-def cached_solver(structure: MpcStructure, cache: Path | str | None = None,
+def cached_solver(structure: MpcStructure, cache_folder: Path | str | None = None,
                   notify: Callable[[str], None] = print, layout: str | None = None
                   ) -> CompiledMpc:
     """The compiled solver of ``structure``, from the cache or freshly built into it.
 
     Raises :class:`BuildError` (no compiler, unwritable cache, failed compilation) or
-    :class:`LoadError`, each with a one-line message; a corrupted cached library is
-    reported and rebuilt.
+    :class:`LoadError`, each with a one-line message; a damaged or replaced cached library
+    (checksum, recorded structure) is reported and rebuilt.
     """
-    root = cache_dir(cache)
-    key = structure_key(structure, layout)
-    folder = root / f"{structure.solver}-N{structure.horizon}-M{structure.n_slots}-{key}"
+    structure = _resolved(structure, layout)
+    root = codegen_cache(cache_folder)
+    key = structure_key(structure)
+    folder = root / (f"{structure.solver}-{structure.layout}-N{structure.horizon}"
+                     f"-M{structure.n_slots}-{key}")
     library = folder / LIBRARY
     if library.exists():
         try:
@@ -90,7 +103,7 @@ def cached_solver(structure: MpcStructure, cache: Path | str | None = None,
     start = time.perf_counter()
     tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=root))
     try:
-        build(generate(structure, tmp, layout))
+        build(generate(structure, tmp, key=key))
         if folder.exists():
             shutil.rmtree(folder)
         os.replace(tmp, folder)

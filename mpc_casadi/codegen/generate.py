@@ -9,42 +9,25 @@ from __future__ import annotations
 
 import json
 import shutil
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import casadi as ca
 
-from ..mpc import MpcStructure, parameter_layout, parameter_size
-from ..stagewise import DEFAULT_LAYOUT, STAGEWISE_SOLVERS, make_problem, stage_dims
+from ..problem.parameters import parameter_layout, parameter_size
+from ..problem.structure import MpcStructure
+from ..solvers import registry
+from ..solvers.factory import make_problem
 from . import hot
 from .driver import driver_source
+from .templates import render
 
 #: Name of the generated Function, file stem and C symbol prefix.
 FUNCTION = "mpc_step"
 LIBRARY = "libmpc_step.so"
 DRIVER = "mpc_driver"
-#: Bumped whenever the generated folder's content changes for the same structure.
-FORMAT_VERSION = 6
-
-
-@dataclass(frozen=True)
-class Linkage:
-    """What a solver plugin's generated code needs from the casadi wheel."""
-
-    headers: tuple[str, ...]
-    """Glob patterns under casadi/include, copied to vendor/include."""
-    libraries: tuple[str, ...]
-    """Files in the casadi package folder, copied to vendor/lib."""
-    shared: bool
-    """Shared libraries: the binaries find them through an rpath of $ORIGIN/vendor/lib."""
-
-
-LINKAGE: dict[str, Linkage] = {
-    "daqp": Linkage(("daqp",), ("libdaqpstat.a",), False),
-    "osqp": Linkage(("osqp",), ("libosqpstatic.a",), False),
-    "hpipm": Linkage(("hpipm_*.h", "blasfeo*.h"), ("libhpipm.so", "libblasfeo.so.0"), True),
-    "qrqp": Linkage((), (), False),
-}
+#: What the folder was generated for, read back and checked before the library is loaded.
+META = "mpc_step.json"
 
 
 @dataclass(frozen=True)
@@ -53,7 +36,7 @@ class Generated:
 
     folder: Path
     structure: MpcStructure
-    layout: str
+    """The structure, its layout resolved (never ``auto``)."""
     n_p: int
     """Length of the parameter vector."""
 
@@ -63,11 +46,15 @@ class Generated:
         return hot.SOURCES if self.layout == "positions" else (f"{FUNCTION}.c",)
 
     @property
+    def layout(self) -> str:
+        return self.structure.layout
+
+    @property
     def library(self) -> Path:
         return self.folder / LIBRARY
 
     def link_args(self) -> list[str]:
-        lk = LINKAGE[self.structure.solver]
+        lk = registry.info(self.structure.solver).linkage
         args = [f"vendor/lib/{name}" for name in lk.libraries]
         if lk.shared:
             args.append("-Wl,-rpath,$ORIGIN/vendor/lib")
@@ -106,7 +93,7 @@ def _patch_hpipm(source: Path) -> None:
 
 def _vendor(folder: Path, solver: str) -> None:
     root = Path(ca.__file__).parent
-    lk = LINKAGE[solver]
+    lk = registry.info(solver).linkage
     inc, lib = folder / "vendor" / "include", folder / "vendor" / "lib"
     inc.mkdir(parents=True, exist_ok=True)
     lib.mkdir(parents=True, exist_ok=True)
@@ -121,86 +108,55 @@ def _vendor(folder: Path, solver: str) -> None:
         shutil.copy2(root / name, lib / name)
 
 
-def generate(structure: MpcStructure, folder: Path, layout: str | None = None) -> Generated:
-    """Generate the MPC step of ``structure`` into ``folder`` (created; files overwritten)."""
-    if structure.solver not in STAGEWISE_SOLVERS:
-        raise ValueError(
-            f"solver {structure.solver!r} cannot be generated to self-contained C; "
-            f"use one of {', '.join(STAGEWISE_SOLVERS)}")
+def generate(structure: MpcStructure, folder: Path, layout: str | None = None,
+             key: str = "") -> Generated:
+    """Generate the MPC step of ``structure`` into ``folder`` (created; files overwritten).
+
+    ``layout`` overrides the structure's; ``key`` (the cache key) is recorded in
+    ``mpc_step.json``. Raises :class:`~mpc_casadi.solvers.registry.UnsupportedSolverError`
+    with one line when the structure does not generate to self-contained C."""
+    if layout is not None:
+        structure = replace(structure, layout=layout)
+    reason = registry.codegen_unsupported(structure)
+    if reason:
+        raise registry.UnsupportedSolverError(f"cannot be generated to C: {reason}")
+    structure = replace(structure, layout=registry.resolve_layout(structure, compiled=True))
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    layout = layout or DEFAULT_LAYOUT[structure.solver]
-    if layout == "positions":
-        problem = hot.write_sources(structure, folder)
+    if structure.layout == "positions":
+        hot.write_sources(structure, folder)
     else:
-        problem = make_problem(structure, layout=layout)
         cg = ca.CodeGenerator(f"{FUNCTION}.c", {"with_header": True})
-        cg.add(problem.to_function(FUNCTION))
+        cg.add(make_problem(structure).to_function(FUNCTION))
         cg.generate(str(folder) + "/")
     if structure.solver == "hpipm":
         _patch_hpipm(folder / f"{FUNCTION}.c")
     _vendor(folder, structure.solver)
-    gen = Generated(folder, structure, problem.layout, parameter_size(structure))
+    gen = Generated(folder, structure, parameter_size(structure))
     (folder / f"{DRIVER}.c").write_text(driver_source(structure, gen.n_p))
     _write_docs(gen)
-    meta = {"structure": asdict(structure), "layout": problem.layout, "n_p": gen.n_p,
-            "casadi": ca.__version__, "format": FORMAT_VERSION,
-            "parameter_layout": {k: [off, list(shape)] for k, (off, shape)
-                                 in parameter_layout(structure).items()},
-            "stage_dims": asdict(stage_dims(structure))}
-    (folder / "mpc_step.json").write_text(json.dumps(meta, indent=1) + "\n")
+    (folder / META).write_text(json.dumps(metadata(structure, key), indent=1) + "\n")
     return gen
+
+
+def metadata(structure: MpcStructure, key: str = "") -> dict:
+    """What ``mpc_step.json`` records: the structure (layout resolved), the parameter
+    vector's length, casadi's version and the cache key."""
+    return {"structure": asdict(structure), "n_p": parameter_size(structure),
+            "casadi": ca.__version__, "key": key}
 
 
 def _write_docs(gen: Generated) -> None:
     s = gen.structure
     lib, drv = _shell(gen.library_command()), _shell(gen.driver_command())
-    (gen.folder / "Makefile").write_text(
-        f"# Generated by mpc_casadi: the MPC step (N={s.horizon}, {s.n_slots} half-plane "
-        f"slots, {s.solver}, {gen.layout} layout).\nCC ?= cc\n\n"
-        f"all: {LIBRARY} {DRIVER}\n\n"
-        f"{LIBRARY}: {' '.join(gen.sources)} {FUNCTION}.h\n\t"
-        f"{lib.replace('cc ', '$(CC) ', 1)}\n\n"
-        f"{DRIVER}: {DRIVER}.c {' '.join(gen.sources)} {FUNCTION}.h\n\t"
-        f"{drv.replace('cc ', '$(CC) ', 1).replace('$ORIGIN', '$$ORIGIN')}\n\n"
-        f"clean:\n\trm -f {LIBRARY} {DRIVER}\n")
-    layout = "\n".join(f"| `{k}` | {off} | {list(shape) or 'scalar'} |"
-                       for k, (off, shape) in parameter_layout(s).items())
-    (gen.folder / "README.md").write_text(f"""# Generated MPC step (mpc_casadi)
-
-Structure baked in: horizon N = {s.horizon}, velocity constraints `{s.velocity_constraints}`,
-acceleration constraints {s.acceleration_constraints}, {s.n_slots} half-plane slots,
-solver `{s.solver}` ({gen.layout} layout). Everything else (weights, tau, limits, state,
-reference, headings, last input, half-planes) is the runtime parameter vector `p`
-({gen.n_p} doubles, layout below).
-
-Self-contained: the solver's headers and library are in `vendor/` (copied from the casadi
-wheel). Build on any machine of the same architecture with a C compiler:
-
-    {lib}
-    {drv}
-
-(or `make`). `{FUNCTION}.h` declares `int {FUNCTION}(const casadi_real** arg,
-casadi_real** res, casadi_int* iw, casadi_real* w, int mem)` with `arg[0] = p` and
-`res = {{U (2xN, column-major), X (2x(N+1)), S ({s.n_slots})}}`; it returns nonzero when the
-solver fails. Size the work arrays with `{FUNCTION}_work`.
-
-## The real-time driver
-
-    ./{DRIVER} [--inputs FILE] [--steps K] [--rate HZ] [--times FILE] [--outputs FILE]
-
-runs the step at a fixed rate (default 1000 Hz; 0 = back to back) over the parameter
-vectors in FILE (binary: int64 count, int64 length, then count x length doubles, as
-written by `mpc_casadi.codegen.driver.write_inputs`), or without `--inputs` over a
-synthetic closed loop (straight reference, 3 walls), and prints per-step solve times
-(`--times`), the first input u(k) and the return flag of each step (`--outputs`), and a
-summary line: steps,
-median, p99 and max solve time, deadline misses
-(solve time beyond the period), solver failures.
-
-## Parameter vector
-
-| block | offset | shape (row-major) |
-|---|---|---|
-{layout}
-""")
+    blanks = dict(N=s.horizon, M=s.n_slots, SOLVER=s.solver, LAYOUT=s.layout, LIBRARY=LIBRARY,
+                  DRIVER=DRIVER, FUNCTION=FUNCTION, SOURCES=" ".join(gen.sources))
+    (gen.folder / "Makefile").write_text(render(
+        "Makefile.in", **blanks, LIBRARY_COMMAND=lib.replace("cc ", "$(CC) ", 1),
+        DRIVER_COMMAND=drv.replace("cc ", "$(CC) ", 1).replace("$ORIGIN", "$$ORIGIN")))
+    table = "\n".join(f"| `{k}` | {off} | {list(shape) or 'scalar'} |"
+                      for k, (off, shape) in parameter_layout(s).items())
+    (gen.folder / "README.md").write_text(render(
+        "README.md.in", **blanks, VELOCITY=s.velocity_constraints,
+        ACCELERATION=s.acceleration_constraints, NP=gen.n_p, LIBRARY_SHELL=lib,
+        DRIVER_SHELL=drv, PARAMETER_TABLE=table))

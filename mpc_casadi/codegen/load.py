@@ -3,23 +3,19 @@
 from __future__ import annotations
 
 import ctypes
+import json
 import sys
-from dataclasses import fields
+from dataclasses import asdict, fields, replace
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from ..mpc import (
-    MpcSettings,
-    MpcStructure,
-    StepData,
-    StepResult,
-    pack_parameters,
-    parameter_layout,
-    parameter_size,
-)
-from .generate import FUNCTION
+from ..problem.parameters import pack_parameters, parameter_layout, parameter_size
+from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
+from ..solvers import registry
+from .build import checksum_path, file_checksum
+from .generate import FUNCTION, META
 
 _INT = ctypes.c_longlong  # casadi_int of the generated code
 _REAL_P = ctypes.POINTER(ctypes.c_double)
@@ -38,8 +34,10 @@ class CompiledMpc:
     """
 
     def __init__(self, structure: MpcStructure, library: Path):
+        structure = replace(structure, layout=registry.resolve_layout(structure, compiled=True))
         self.structure = structure
         self.library = Path(library)
+        verify(structure, self.library)
         try:
             with open(self.library, "rb") as f:  # dlopen of a damaged file can crash
                 if sys.platform.startswith("linux") and f.read(4) != b"\x7fELF":
@@ -109,6 +107,23 @@ class CompiledMpc:
         lib = getattr(self, "_lib", None)
         if lib is not None and hasattr(self, "_mem"):
             lib.mpc_step_release(self._mem)
+
+
+def verify(structure: MpcStructure, library: Path) -> None:
+    """Check a library before it is opened (opening a damaged one can crash the process):
+    its checksum against the one written at build time, and the structure recorded in
+    ``mpc_step.json`` beside it against ``structure``. Raises :class:`LoadError`."""
+    try:
+        expected = (checksum_path(library).read_text().split() or [""])[0]
+        actual = file_checksum(library)
+        meta = json.loads((library.parent / META).read_text())
+    except (OSError, ValueError) as err:
+        why = getattr(err, "strerror", None) or "unreadable"
+        raise LoadError(f"{library}: cannot load (checksum or {META}: {why})") from None
+    if actual != expected:
+        raise LoadError(f"{library}: cannot load (checksum mismatch: damaged or replaced)")
+    if meta.get("structure") != asdict(structure):
+        raise LoadError(f"{library}: was built for another structure ({META})")
 
 
 def load(structure: MpcStructure, library: Path) -> CompiledMpc:

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..constraints import wall_lines
+from ..base.geometry import wall_lines
 
 #: A vertex counts as on the far side when h . v >= l - COVER_TOL [m] (noise in the fit).
 COVER_TOL = 1e-9

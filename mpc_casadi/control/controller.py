@@ -18,9 +18,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import constraints, velocity
-from .model import point_to_wheels, predict_headings, wheel_matrix
-from .mpc import MpcSettings, MpcStructure, OptiMpc, StepData, StepResult
+from ..base.model import point_to_wheels, predict_headings, wheel_matrix
+from ..perception.social import PersonalSpace
+from ..problem import velocity
+from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
+from . import constraints
+from .backends import MpcBackend
 
 #: Tolerance on constraint satisfaction when a solver's answer is checked [relative].
 CHECK_TOL = 1e-6
@@ -70,18 +73,23 @@ class StepOutput:
 class Controller:
     """MPC with a fixed structure and runtime settings."""
 
-    def __init__(self, structure: MpcStructure, settings: MpcSettings, robot_radius: float,
-                 safety_distance: float, fallback_steps: int, use_position_constraints: bool,
-                 backend: OptiMpc | None = None, personal_space=None):
+    def __init__(self, *, structure: MpcStructure, settings: MpcSettings,
+                 backend: MpcBackend, robot_radius: float, safety_distance: float,
+                 fallback_steps: int, use_position_constraints: bool,
+                 personal_space: PersonalSpace | None = None):
+        """``backend`` solves the MPC (:func:`~mpc_casadi.control.backends.make_backend`);
+        robot_radius and safety_distance [m]; fallback_steps: failed solves in a row that
+        reuse the previous plan before braking; ``personal_space``: socially-compliant
+        obstacle constraints (Eq. 3.82-3.89) instead of tangents."""
         self.structure = structure
         self.settings = settings
-        self.robot_radius = robot_radius
-        self.safety_distance = safety_distance
+        self.backend = backend
         self.fallback_steps = fallback_steps
         self.use_position_constraints = use_position_constraints
-        self.backend = backend if backend is not None else OptiMpc(structure)
-        #: Socially-compliant obstacle constraints (perception.social.PersonalSpace) or None.
-        self.personal_space = personal_space
+        self.planes = constraints.ConstraintParams(
+            n_slots=structure.n_slots, horizon=structure.horizon, tau=settings.tau,
+            robot_radius=robot_radius, epsilon=settings.epsilon, margin=safety_distance,
+            personal_space=personal_space)
 
     def initial_state(self) -> ControllerState:
         return ControllerState.initial(self.structure.horizon)
@@ -94,13 +102,9 @@ class Controller:
         shifted = np.vstack([state.plan[1:], state.plan[-1:]])
         theta = predict_headings(pose[2], shifted, st.tau, st.epsilon)
         predicted = np.vstack([xi0, xi0 + st.tau * np.cumsum(shifted, axis=0)])
-        if self.use_position_constraints:
-            planes = constraints.assemble(
-                self.structure.n_slots, n, st.tau, predicted, obstacles, segments,
-                self.robot_radius, st.epsilon, self.safety_distance, self.personal_space)
-        else:
-            planes = constraints.assemble(self.structure.n_slots, n, st.tau, predicted,
-                                          np.zeros((0, 5)), np.zeros((0, 2, 2)), 0.0, 0.0, 0.0)
+        if not self.use_position_constraints:
+            obstacles, segments = np.zeros((0, 5)), np.zeros((0, 2, 2))
+        planes = constraints.assemble(self.planes, predicted, obstacles, segments)
         data = StepData(np.asarray(xi0, float), np.asarray(ref, float), theta, state.u_last,
                         planes.h, planes.l, planes.dl)
         result = self.backend.solve(st, data)

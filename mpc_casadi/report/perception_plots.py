@@ -16,8 +16,8 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-from . import social  # noqa: E402
-from .pipeline import Perception  # noqa: E402
+from ..perception import social  # noqa: E402
+from ..perception.pipeline import Perception  # noqa: E402
 
 
 def _axes(ax: Axes | None, figsize=(7, 7)) -> Axes:

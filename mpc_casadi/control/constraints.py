@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .anchor.geometry import point_segment_distance
-from .perception.social import social_half_planes
+from ..base.geometry import point_segment_distance, unit_or, wall_lines
+from ..perception.social import PersonalSpace, social_half_planes
 
 
 @dataclass(frozen=True)
@@ -41,12 +41,6 @@ class HalfPlanes:
 INACTIVE = np.iinfo(np.int64).min
 
 
-def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
-    norm = np.linalg.norm(v, axis=-1, keepdims=True)
-    ok = norm > 1e-9
-    return np.where(ok, v / np.where(ok, norm, 1.0), fallback)
-
-
 def obstacle_half_planes(
     centres: np.ndarray, robot_pred: np.ndarray, contact_radius: float, margin: float
 ):
@@ -59,42 +53,10 @@ def obstacle_half_planes(
     centres = np.asarray(centres, dtype=float)
     away = np.asarray(robot_pred, dtype=float) - centres
     # Robot exactly on the centre: any direction is as good; use the first valid one, else +x.
-    n = _unit(away, np.array([1.0, 0.0]))
+    n = unit_or(away, np.array([1.0, 0.0]))
     h = -n
     l = -(np.einsum("ij,ij->i", n, centres) + contact_radius)
     return h, l, np.full(len(centres), margin)
-
-
-def wall_lines(p_a, p_b, position) -> tuple[np.ndarray, np.ndarray]:
-    """Maximally-violated lines of segments (p_a, p_b) seen from ``position`` (Section 3.7.2).
-
-    p_a, p_b: endpoints (m, 2); position (2,). Returns unit normals h (m, 2) and offsets
-    l (m,) with h . position <= l, each segment on the far side (touching its line):
-    the closest endpoint's line when the projection falls outside the segment, the
-    segment's own line when inside. A position on a segment gets the segment's own normal;
-    a degenerate segment (p_a == p_b) under the position gets +x.
-    """
-    p_a = np.asarray(p_a, dtype=float).reshape(-1, 2)
-    p_b = np.asarray(p_b, dtype=float).reshape(-1, 2)
-    pos = np.asarray(position, dtype=float).reshape(2)
-    ab = p_b - p_a
-    outside = (np.einsum("ij,ij->i", pos - p_a, ab) <= 0) | (
-        np.einsum("ij,ij->i", pos - p_b, -ab) <= 0)
-    normal = np.stack([p_a[:, 1] - p_b[:, 1], p_b[:, 0] - p_a[:, 0]], axis=1)
-    unit_normal = _unit(normal, np.array([1.0, 0.0]))
-
-    near_a = np.linalg.norm(pos - p_a, axis=1) <= np.linalg.norm(pos - p_b, axis=1)
-    closest = np.where(near_a[:, None], p_a, p_b)
-    h_out = _unit(closest - pos, unit_normal)  # on the endpoint: the segment's normal
-    l_out = np.einsum("ij,ij->i", h_out, closest)
-
-    h_in = unit_normal
-    norm = np.maximum(np.linalg.norm(normal, axis=1), 1e-300)
-    l_in = (p_b[:, 0] * p_a[:, 1] - p_a[:, 0] * p_b[:, 1]) / norm
-    flip = h_in @ pos > l_in  # Eq. 3.70: take the half-plane that holds the robot
-    h_in = np.where(flip[:, None], -h_in, h_in)
-    l_in = np.where(flip, -l_in, l_in)
-    return np.where(outside[:, None], h_out, h_in), np.where(outside, l_out, l_in)
 
 
 def wall_line(p_a, p_b, position) -> tuple[np.ndarray, float]:
@@ -108,39 +70,45 @@ def wall_line(p_a, p_b, position) -> tuple[np.ndarray, float]:
     return h[0], float(l[0])
 
 
-def segment_distance(points: np.ndarray, p_a, p_b) -> np.ndarray:
-    """Distance of points (..., 2) to the segment (p_a, p_b)."""
-    return point_segment_distance(np.asarray(points, dtype=float), np.asarray(p_a, dtype=float),
-                                  np.asarray(p_b, dtype=float))
-
-
 def _plan_velocity(robot_pred: np.ndarray, tau: float) -> np.ndarray:
     """Velocity of P along its prediction (N+1, 2) [m/s], the last one held."""
     vel = np.diff(robot_pred, axis=0) / tau
     return np.vstack([vel, vel[-1:]]) if len(vel) else np.zeros_like(robot_pred)
 
 
-def assemble(
-    n_slots: int,
-    horizon: int,
-    tau: float,
-    robot_pred: np.ndarray,
-    obstacles: np.ndarray,
-    segments: np.ndarray,
-    robot_radius: float,
-    epsilon: float,
-    margin: float,
-    personal_space=None,
-) -> HalfPlanes:
-    """Fill ``n_slots`` slots with the constraints closest to the robot.
+@dataclass(frozen=True)
+class ConstraintParams:
+    """What :func:`assemble` needs besides the step's data; fixed for a run."""
+
+    n_slots: int
+    """Half-plane slots of the MPC (M)."""
+    horizon: int
+    """N [steps]."""
+    tau: float
+    """Sampling time [s]."""
+    robot_radius: float
+    """Radius of the robot's enclosing circle [m]."""
+    epsilon: float
+    """Distance of P ahead of the axle [m]; added to every contact radius."""
+    margin: float
+    """Slack-relaxable margin Delta l beyond contact [m] (Eq. 3.75)."""
+    personal_space: PersonalSpace | None = None
+    """Socially-compliant obstacle constraints (Eq. 3.82-3.89), or None for tangents."""
+
+
+def assemble(params: ConstraintParams, robot_pred: np.ndarray, obstacles: np.ndarray,
+             segments: np.ndarray) -> HalfPlanes:
+    """Fill ``params.n_slots`` slots with the constraints closest to the robot.
 
     robot_pred: predicted positions of P (N+1, 2), row 0 the current one;
     obstacles: seen obstacles (n, 5) [x, y, vx, vy, radius]; segments: walls (m, 2, 2).
     Obstacles are predicted at constant velocity (Eq. 4.3). Non-finite obstacle rows are
-    ignored. With a ``personal_space`` (:class:`mpc_casadi.perception.social.PersonalSpace`)
-    obstacles get the socially-compliant half-planes (Eq. 3.89) and their margin is
-    Delta l_sl (Algorithm 1) instead of ``margin``.
+    ignored. With a ``personal_space`` obstacles get the socially-compliant half-planes
+    (Eq. 3.89) and their margin is Delta l_sl (Algorithm 1) instead of ``margin``.
     """
+    n_slots, horizon, tau = params.n_slots, params.horizon, params.tau
+    robot_radius, epsilon, margin = params.robot_radius, params.epsilon, params.margin
+    personal_space = params.personal_space
     robot_pred = np.asarray(robot_pred, dtype=float)
     obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 5)
     segments = np.asarray(segments, dtype=float).reshape(-1, 2, 2)
@@ -163,7 +131,7 @@ def assemble(
     for j, (a, b) in enumerate(segments):
         h, l = wall_line(a, b, pos)
         contact = robot_radius + epsilon
-        clearance = float(segment_distance(pos[None], a, b)[0]) - contact
+        clearance = float(point_segment_distance(pos, a, b)) - contact
         candidates.append(
             (clearance, -1 - j, np.tile(h, (horizon + 1, 1)), np.full(horizon + 1, l - contact),
              np.full(horizon + 1, margin))

@@ -1,4 +1,4 @@
-"""Plane geometry of thesis Chapter 4, vectorised with NumPy broadcasting.
+"""Plane geometry shared by every layer, vectorised with NumPy broadcasting.
 
 Points and vectors are arrays whose last axis has length 2; every function broadcasts
 over the leading axes, so one call handles all obstacles and all trajectory points.
@@ -114,7 +114,7 @@ def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.nd
     return np.hypot(px - t * bx, py - t * by)
 
 
-def segment_distance(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray
+def segment_segment_distance(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray
                      ) -> np.ndarray:
     """Minimum distance between segments [a0, a1] and [b0, b1] (broadcast)."""
     da, db = a1 - a0, b1 - b0
@@ -152,3 +152,42 @@ def polyline_samples(corners: np.ndarray, spacing: float) -> tuple[np.ndarray, n
     frac = (s - arc[leg]) / np.maximum(seg[leg], TINY)
     samples = corners[leg] + frac[:, None] * legs[leg]
     return samples, np.searchsorted(s, arc - 1e-9)
+
+
+def unit_or(v: np.ndarray, fallback: np.ndarray, tiny: float = 1e-9) -> np.ndarray:
+    """v / ||v|| over the last axis, ``fallback`` (broadcast) where ||v|| <= ``tiny``."""
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    ok = n > tiny
+    return np.where(ok, v / np.where(ok, n, 1.0), fallback)
+
+
+def wall_lines(p_a, p_b, position) -> tuple[np.ndarray, np.ndarray]:
+    """Maximally-violated lines of segments (p_a, p_b) seen from ``position`` (thesis 3.7.2).
+
+    p_a, p_b: endpoints (m, 2); position (2,). Returns unit normals h (m, 2) and offsets
+    l (m,) with h . position <= l, each segment on the far side (touching its line):
+    the closest endpoint's line when the projection falls outside the segment, the
+    segment's own line when inside. A position on a segment gets the segment's own normal;
+    a degenerate segment (p_a == p_b) under the position gets +x.
+    """
+    p_a = np.asarray(p_a, dtype=float).reshape(-1, 2)
+    p_b = np.asarray(p_b, dtype=float).reshape(-1, 2)
+    pos = np.asarray(position, dtype=float).reshape(2)
+    ab = p_b - p_a
+    outside = (np.einsum("ij,ij->i", pos - p_a, ab) <= 0) | (
+        np.einsum("ij,ij->i", pos - p_b, -ab) <= 0)
+    normal = np.stack([p_a[:, 1] - p_b[:, 1], p_b[:, 0] - p_a[:, 0]], axis=1)
+    unit_normal = unit_or(normal, np.array([1.0, 0.0]))
+
+    near_a = np.linalg.norm(pos - p_a, axis=1) <= np.linalg.norm(pos - p_b, axis=1)
+    closest = np.where(near_a[:, None], p_a, p_b)
+    h_out = unit_or(closest - pos, unit_normal)  # on the endpoint: the segment's normal
+    l_out = np.einsum("ij,ij->i", h_out, closest)
+
+    h_in = unit_normal
+    norm_ = np.maximum(np.linalg.norm(normal, axis=1), 1e-300)
+    l_in = (p_b[:, 0] * p_a[:, 1] - p_a[:, 0] * p_b[:, 1]) / norm_
+    flip = h_in @ pos > l_in  # Eq. 3.70: take the half-plane that holds the robot
+    h_in = np.where(flip[:, None], -h_in, h_in)
+    l_in = np.where(flip, -l_in, l_in)
+    return np.where(outside[:, None], h_out, h_in), np.where(outside, l_out, l_in)

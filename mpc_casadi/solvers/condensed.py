@@ -12,7 +12,7 @@ parameters (``casadi.conic`` takes H, g, A as inputs), not as the Jacobians of a
 unrolled expression graph: the generated C stays a few hundred lines of sparse matrix
 products at any horizon instead of tens of thousands of scalar lines.
 
-Cost and constraints are exactly those of :class:`~mpc_casadi.mpc.OptiMpc`.
+Cost and constraints are exactly those of :class:`~.opti.OptiMpc`.
 """
 
 from __future__ import annotations
@@ -20,7 +20,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .mpc import MpcStructure, _unpack_symbolic, parameter_size, wheel_matrix_symbolic
+from ..problem.parameters import parameter_size, unpack_symbolic, wheel_matrix_symbolic
+from ..problem.structure import MpcStructure
+from . import registry
 
 
 class CondensedProblem:
@@ -28,12 +30,13 @@ class CondensedProblem:
 
     layout = "condensed"
 
-    def __init__(self, structure: MpcStructure, solver: str, options: dict):
+    def __init__(self, structure: MpcStructure, solver: str | None = None,
+                 options: dict | None = None):
         if structure.quadratic_velocity:
             raise ValueError("the quadratic velocity constraint is not a QP; use the Opti form")
         self.structure = structure
-        self.solver = solver
-        self.options = options
+        self.solver = solver or structure.solver
+        self.options = registry.low_level_options(self.solver) | (options or {})
         n, m = structure.horizon, structure.n_slots
         self.increments = structure.acceleration_constraints
         cum = np.kron(np.tril(np.ones((n, n))), np.eye(2))
@@ -49,7 +52,7 @@ class CondensedProblem:
         s = self.structure
         n, m = s.horizon, s.n_slots
         p = ca.MX.sym("p", parameter_size(s))
-        P = _unpack_symbolic(s, p)
+        P = unpack_symbolic(s, p)
         tau = P["tau"]
         ref = ca.vertcat(*P["ref"])  # xi_ref(k..k+N), stacked
         c_u = ca.repmat(P["u_last"], n, 1) if self.increments else ca.DM.zeros(2 * n)
@@ -108,7 +111,7 @@ class CondensedProblem:
         z = self.qp(**self._data)["x"]
         v = z[: 2 * n]
         u = self._c_u + ca.mtimes(self._L, v)
-        P = _unpack_symbolic(s, self.p)
+        P = unpack_symbolic(s, self.p)
         X = ca.horzcat(P["xi0"], ca.reshape(self._a + P["tau"] * ca.mtimes(self._G, v), 2, n))
         U = ca.reshape(u, 2, n)
         S = z[2 * n:] if m else ca.MX(0, 1)

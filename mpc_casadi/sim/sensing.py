@@ -1,4 +1,4 @@
-"""The simulator's side of perception: settings from a scenario, and one sensing step.
+"""The simulator's side of perception: one sensing step, and what is kept for plots.
 
 With ``sensor.mode: laser`` the closed loop calls :func:`sense` each control step instead
 of reading ground truth: the laser scans the map and the pedestrians, the tracker's state
@@ -12,31 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import Scenario
-from ..constraints import segment_distance
-from . import laser, pipeline, segmentation, social, tracking
-
-
-def params_from_scenario(scenario: Scenario) -> pipeline.PerceptionParams | None:
-    """Perception settings of a scenario; None unless ``sensor.mode: laser``."""
-    s = scenario.sensor
-    if s.mode != "laser":
-        return None
-    return pipeline.PerceptionParams(
-        laser=laser.LaserSpec(range_max=s.range, resolution_deg=s.resolution_deg,
-                              noise_std=s.noise_std, dropout=s.dropout),
-        segmentation=segmentation.SegmentationParams(noise_std=s.noise_std),
-        tracker=tracking.TrackerParams(max_age=s.track_max_age),
-        n_lines=scenario.controller.max_obstacle_constraints,
-    )
-
-
-def personal_space_from_scenario(scenario: Scenario) -> social.PersonalSpace | None:
-    """The personal space for ``avoidance.position_constraints: social``, else None."""
-    a = scenario.avoidance
-    if a.position_constraints != "social":
-        return None
-    return social.PersonalSpace(passing_side=a.passing_side)
+from ..base.geometry import point_segment_distance
+from ..perception import pipeline, tracking
 
 
 @dataclass(frozen=True)
@@ -78,7 +55,7 @@ def keep_snapshots(kept: dict, t: float, sensed: Sensed, pose, true_obstacles,
     the new dict (the old one is not changed)."""
     obs = np.asarray(true_obstacles, dtype=float).reshape(-1, 5)
     d = np.linalg.norm(obs[:, :2] - pose[:2], axis=1) - obs[:, 4]
-    walls = [float(segment_distance(np.asarray(pose[:2])[None], a, b)[0])
+    walls = [float(point_segment_distance(np.asarray(pose[:2], dtype=float), a, b))
              for a, b in np.asarray(map_segments, dtype=float).reshape(-1, 2, 2)]
     clearance = float(min([*d, *walls], default=np.inf)) - robot_radius
     snap = Snapshot(t, clearance, sensed.perception, obs[:, [0, 1, 4]])

@@ -22,7 +22,9 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-from .simulation import RunResult, segments_array  # noqa: E402
+from ..sim.loop import RunResult, segments_array  # noqa: E402
+from .avoidance_plots import has_anchor_log, save_avoidance_plots  # noqa: E402
+from .perception_plots import save_scan_plots  # noqa: E402
 from .summary import obstacle_distances  # noqa: E402
 
 
@@ -151,7 +153,14 @@ def save_plots(result: RunResult, out_dir: Path) -> list[Path]:
         plt.close(ax.figure)
         paths.append(path)
     if result.perception:  # sensor.mode: laser
-        from .perception.plots import save_scan_plots
-
         paths += save_scan_plots(result, out_dir)
+    return paths
+
+
+def save_all(result: RunResult, out_dir: Path) -> list[Path]:
+    """Every plot of a run: :func:`save_plots`, and the avoidance snapshots when the run
+    used anchor points (Fig. 5.20-5.24 style)."""
+    paths = save_plots(result, out_dir)
+    if has_anchor_log(result):
+        paths += save_avoidance_plots(result, out_dir)
     return paths

@@ -17,36 +17,15 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from .anchor.loop import AnchorLoop
-from .backends import MpcBackend, make_backend, stderr_line
+from ..base.model import point_position, rk4_unicycle, wheels_to_unicycle
+from ..control.controller import Controller, ControllerState, Outcome, StepOutput
+from ..perception.tracking import TrackerState
+from . import adapters, sensing
 from .config import Scenario
-from .controller import Controller, ControllerState, Outcome
-from .model import point_position, rk4_unicycle, wheels_to_unicycle
-from .mpc import MpcSettings, MpcStructure
-from .perception import sensing
-from .perception.tracking import TrackerState
 from .reference import TimedPath
-from .terminal import terminal_scalar
-
-
-def build_controller(scenario: Scenario, backend: MpcBackend | None = None,
-                     cache_dir: Path | None = None,
-                     notify: Callable[[str], None] = stderr_line) -> Controller:
-    """The controller a scenario asks for; its backend from ``controller.backend`` unless
-    given (the compiled one is cached in ``cache_dir``; ``notify`` gets its one-liners)."""
-    c, robot = scenario.controller, scenario.robot
-    structure = MpcStructure.from_config(c)
-    settings = MpcSettings.from_config(robot, c, terminal_scalar(c.S, c.Q, c.R, c.tau))
-    if backend is None:
-        backend = make_backend(structure, c.backend, cache_dir, notify)
-    return Controller(
-        structure, settings, robot.radius, scenario.avoidance.safety_distance,
-        c.fallback_steps, scenario.avoidance.position_constraints != "none", backend,
-        personal_space=sensing.personal_space_from_scenario(scenario))
 
 
 def obstacle_states(scenario: Scenario, t: float) -> np.ndarray:
@@ -86,6 +65,33 @@ class RunLog:
     goal_index: list = field(default_factory=list)
     anchor: dict[str, list] = field(default_factory=dict)
     """Anchor-point generator records (``avoidance.anchor_points``), as ``anchor_<key>``."""
+
+    def append(self, *, t: float, pose, p, ref, window, out: StepOutput, wheels, true_obs,
+               visible, loop_time: float, goal_index: int) -> None:
+        """Record one step: ``out`` is the controller's, ``wheels`` the saturated speeds the
+        plant got, ``ref`` the original reference's point and ``window`` what the MPC
+        tracked."""
+        self.t.append(t)
+        self.pose.append(pose.copy())
+        self.p.append(p)
+        self.ref.append(ref)
+        self.ref_window.append(window)
+        self.u.append(out.u)
+        self.wheels_cmd.append(out.wheels)
+        self.wheels.append(wheels)
+        self.obstacles.append(true_obs)
+        self.visible.append(visible)
+        self.plane_h.append(out.planes.h)
+        self.plane_l.append(out.planes.l)
+        self.plane_dl.append(out.planes.dl)
+        self.plane_source.append(out.planes.source)
+        solved = out.outcome == Outcome.SOLVED
+        self.slack.append(out.result.slack if solved else np.zeros_like(out.result.slack))
+        self.predicted.append(out.result.xi if solved else out.predicted)
+        self.solver_success.append(out.result.success)
+        self.outcome.append(int(out.outcome))
+        self.loop_time.append(loop_time)
+        self.goal_index.append(goal_index)
 
     def arrays(self) -> dict[str, np.ndarray]:
         out = {k: np.asarray(v) for k, v in self.__dict__.items() if k != "anchor"}
@@ -131,7 +137,7 @@ class _Goals:
 def run(scenario: Scenario, controller: Controller | None = None,
         progress: Callable[[int, int], None] | None = None) -> RunResult:
     """Simulate the closed loop for ``scenario.duration`` seconds or until the goal."""
-    ctrl = controller if controller is not None else build_controller(scenario)
+    ctrl = controller if controller is not None else adapters.build_controller(scenario)
     rob, c, sim = scenario.robot, scenario.controller, scenario.simulation
     rng = np.random.default_rng(sim.seed)
     tau, n = c.tau, c.horizon
@@ -145,8 +151,8 @@ def run(scenario: Scenario, controller: Controller | None = None,
     pose = np.array(rob.start, dtype=float)
     goal_index, time_to_goal, error = 0, None, None
     w_max, w_min = rob.v_max / rob.wheel_radius, rob.v_min / rob.wheel_radius
-    anchor = _anchor_loop(scenario, path, steps) if not goal_mode else None
-    perception = sensing.params_from_scenario(scenario)  # None: ground truth
+    anchor = adapters.anchor_loop(scenario, path, steps) if not goal_mode else None
+    perception = adapters.perception_params(scenario)  # None: ground truth
     tracker = TrackerState.empty()  # run state of the laser's tracker
     snapshots: dict = {}
 
@@ -189,8 +195,9 @@ def run(scenario: Scenario, controller: Controller | None = None,
             wheels = np.clip(out.wheels, w_min, w_max)
             v, omega = wheels_to_unicycle(wheels[0], wheels[1], rob.wheel_radius,
                                           rob.wheel_distance)
-            log_step(log, t, pose, p, path.at(t) if not goal_mode else window[0], window, out,
-                     wheels, true_obs, visible, loop_time, goal_index)
+            log.append(t=t, pose=pose, p=p, ref=path.at(t) if not goal_mode else window[0],
+                       window=window, out=out, wheels=wheels, true_obs=true_obs,
+                       visible=visible, loop_time=loop_time, goal_index=goal_index)
             if anchor is not None:
                 _log_anchor(log, record)
             if done:
@@ -202,43 +209,6 @@ def run(scenario: Scenario, controller: Controller | None = None,
         error = f"{type(err).__name__}: {err}"
     return RunResult(scenario, log.arrays(), time_to_goal is not None, time_to_goal, error,
                      perception=snapshots)
-
-
-def log_step(log: RunLog, t, pose, p, ref, window, out, wheels, true_obs, visible,
-             loop_time, goal_index) -> None:
-    log.t.append(t)
-    log.pose.append(pose.copy())
-    log.p.append(p)
-    log.ref.append(ref)
-    log.ref_window.append(window)
-    log.u.append(out.u)
-    log.wheels_cmd.append(out.wheels)
-    log.wheels.append(wheels)
-    log.obstacles.append(true_obs)
-    log.visible.append(visible)
-    log.plane_h.append(out.planes.h)
-    log.plane_l.append(out.planes.l)
-    log.plane_dl.append(out.planes.dl)
-    log.plane_source.append(out.planes.source)
-    solved = out.outcome == Outcome.SOLVED
-    log.slack.append(out.result.slack if solved else np.zeros_like(out.result.slack))
-    log.predicted.append(out.result.xi if solved else out.predicted)
-    log.solver_success.append(out.result.success)
-    log.outcome.append(int(out.outcome))
-    log.loop_time.append(loop_time)
-    log.goal_index.append(goal_index)
-
-
-# Anchor points (thesis Chapter 4): T_ref is run state; the MPC tracks T_new. ---------
-
-def _anchor_loop(scenario: Scenario, path: TimedPath, steps: int) -> AnchorLoop | None:
-    if not scenario.avoidance.anchor_points:
-        return None
-    tau = scenario.controller.tau
-    # The whole reference (Assumption 1: T_ref reaches the final position), then its end.
-    count = max(steps, int(np.ceil(path.duration / tau))) + scenario.controller.horizon + 1
-    samples = path.at(tau * np.arange(count))
-    return AnchorLoop.from_scenario(scenario, samples)
 
 
 def _log_anchor(log: RunLog, record: dict[str, np.ndarray]) -> None:

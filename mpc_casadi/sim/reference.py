@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .anchor.geometry import point_segment_distance
+from ..base.geometry import point_segment_distance
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ every product with it goes through the short rows of A, the bidiagonal R and H^-
 (``codegen/hot_ldp.c``); it keeps R while the weights stay the same, hot-starts DAQP from
 the previous working set, and refines the answer on the working set's KKT system.
 
-Cost and constraints are those of :class:`~mpc_casadi.mpc.OptiMpc` term by term. The QP
+Cost and constraints are those of :class:`~.opti.OptiMpc` term by term. The QP
 data are plain SX expressions: O(N) nonzeros, so the generated C stays short at any N.
 """
 
@@ -21,8 +21,14 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .mpc import MpcStructure, _unpack_symbolic, parameter_size, wheel_matrix_symbolic
-from .stagewise import _u_ref
+from ..problem.parameters import (
+    parameter_size,
+    u_ref_symbolic,
+    unpack_symbolic,
+    wheel_matrix_symbolic,
+)
+from ..problem.structure import MpcStructure
+from . import registry
 
 #: Bounds standing in for "no bound" (DAQP's own infinity is 1e30).
 BIG = 1e30
@@ -58,10 +64,10 @@ class PositionsProblem:
             raise ValueError("the quadratic velocity constraint is not a QP; use the Opti form")
         self.structure = structure
         self.solver = solver
-        self.options = options or {}
+        self.options = registry.low_level_options(solver) | (options or {})
         n, m = structure.horizon, structure.n_slots
         p = ca.SX.sym("p", parameter_size(structure))
-        P = _unpack_symbolic(structure, p)
+        P = unpack_symbolic(structure, p)
         dx, dy, s = ca.SX.sym("dx", n), ca.SX.sym("dy", n), ca.SX.sym("s", m)
         z = ca.vertcat(dx, dy, s)
         tau = P["tau"]
@@ -73,7 +79,7 @@ class PositionsProblem:
         for i in range(1, n + 1):
             cost += (P["s"] if i == n else P["q"]) * ca.sumsqr(xi[i] - ref[i])
         for i in range(n):
-            cost += P["r"] * ca.sumsqr(u[i] - _u_ref(P, i))
+            cost += P["r"] * ca.sumsqr(u[i] - u_ref_symbolic(P, i))
         if m:
             cost += P["slack_weight"] * ca.sumsqr(s)
 

@@ -41,14 +41,22 @@ def point_to_unicycle(vpx, vpy, theta, epsilon):
     return c * vpx + s * vpy, (c * vpy - s * vpx) / epsilon
 
 
+def wheel_matrix_entries(cos_theta, sin_theta, epsilon, wheel_radius, wheel_distance):
+    """The entries ((a11, a12), (a21, a22)) of A_i in Eq. 3.55, by plain arithmetic, so the
+    same lines serve NumPy arrays (:func:`wheel_matrix`) and CasADi expressions
+    (:func:`mpc_casadi.problem.parameters.wheel_matrix_symbolic`)."""
+    c, s = cos_theta, sin_theta
+    k = wheel_distance / epsilon
+    scale = 2 * wheel_radius
+    return (((2 * c - k * s) / scale, (2 * s + k * c) / scale),
+            ((2 * c + k * s) / scale, (2 * s - k * c) / scale))
+
+
 def wheel_matrix(theta, epsilon, wheel_radius, wheel_distance):
     """A_i of Eq. 3.55: [omega_R, omega_L] = A(theta) @ [vPx, vPy]; shape (..., 2, 2)."""
-    c, s = np.cos(theta), np.sin(theta)
-    k = wheel_distance / epsilon
-    row_r = np.stack([2 * c - k * s, 2 * s + k * c], -1)
-    row_l = np.stack([2 * c + k * s, 2 * s - k * c], -1)
-    a = np.stack([row_r, row_l], -2)
-    return a / (2.0 * wheel_radius)
+    (a11, a12), (a21, a22) = wheel_matrix_entries(np.cos(theta), np.sin(theta), epsilon,
+                                                  wheel_radius, wheel_distance)
+    return np.stack([np.stack([a11, a12], -1), np.stack([a21, a22], -1)], -2)
 
 
 def point_to_wheels(vpx, vpy, theta, epsilon, wheel_radius, wheel_distance):

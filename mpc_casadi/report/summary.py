@@ -23,10 +23,10 @@ import math
 
 import numpy as np
 
-from .constraints import segment_distance
-from .controller import Outcome
-from .reference import TimedPath
-from .simulation import RunResult, segments_array
+from ..base.geometry import point_segment_distance
+from ..control.controller import Outcome
+from ..sim.loop import RunResult, segments_array
+from ..sim.reference import TimedPath
 
 
 def _finite_or_none(x: float) -> float | None:
@@ -65,7 +65,7 @@ def summarize(result: RunResult) -> dict:
 
     segs = segments_array(sc)
     if steps and len(segs):
-        wall = min(float(segment_distance(log["pose"][:, :2], a, b).min()) for a, b in segs)
+        wall = min(float(point_segment_distance(log["pose"][:, :2], a, b).min()) for a, b in segs)
         min_wall = wall - sc.robot.radius
     else:
         min_wall = math.inf

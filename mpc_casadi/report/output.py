@@ -10,29 +10,13 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
-from .errors import UserError
-from .simulation import RunResult
+from ..base.errors import UserError
+from ..sim.loop import RunResult
 from .summary import summarize
-
-#: Environment variable naming the cache folder (default: $XDG_CACHE_HOME or ~/.cache).
-CACHE_ENV = "MPC_CASADI_CACHE"
-
-
-def cache_root() -> Path:
-    """Root of mpc_casadi's cache folder."""
-    if os.environ.get(CACHE_ENV):
-        return Path(os.environ[CACHE_ENV])
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "mpc_casadi"
-
-
-def default_run_dir(name: str) -> Path:
-    return cache_root() / "runs" / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
 
 
 def prepare_dir(path: Path, what: str = "--out") -> Path:
@@ -78,11 +62,8 @@ def write_run(result: RunResult, out_dir: Path, plots: bool = True) -> dict:
     summary = summarize(result)
     write_summary(summary, out_dir / "summary.json")
     if plots and result.steps:
-        from .plots import save_plots  # matplotlib only when plots are wanted
+        # matplotlib (a plotting backend) is imported only when plots are wanted
+        from .plots import save_all
 
-        save_plots(result, out_dir)
-        if "anchor_t_new" in result.log:  # avoidance.anchor_points: Fig. 5.20-5.24 style
-            from .plots_avoidance import save_avoidance_plots
-
-            save_avoidance_plots(result, out_dir)
+        save_all(result, out_dir)
     return summary

@@ -1,6 +1,6 @@
 """Scenario configuration: frozen dataclasses, validated once at load.
 
-One YAML file describes one run (SPEC section 4). Every setting is a documented field;
+One YAML file describes one run (README, "Scenarios"). Every setting is a documented field;
 unknown keys, wrong types, non-finite numbers and out-of-range values are rejected by
 :func:`load_scenario` with a single line naming the file, the key and what was expected.
 Defaults are the thesis's (Chapter 5) unless the field says otherwise.
@@ -17,8 +17,10 @@ import yaml
 from pydantic import ConfigDict, Field, ValidationError
 from pydantic.dataclasses import dataclass
 
-from .errors import UserError
-from .velocity import UnsupportedSolverError, check_solver
+from ..base.errors import UserError
+from ..control.backends import BackendKind
+from ..problem.structure import Layout, MpcStructure, VelocityConstraints
+from ..solvers.registry import Solver, UnsupportedSolverError, check_structure
 
 _STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
@@ -27,12 +29,9 @@ NonNegative = Annotated[float, Field(ge=0)]
 Point = tuple[float, float]
 Segment = tuple[Point, Point]
 
-VelocityConstraints = Literal["linear", "quadratic", "both", "polygon", "none"]
 PositionConstraints = Literal["none", "plain", "social"]
 SensorMode = Literal["ground_truth", "laser"]
 PassingSide = Literal["left", "right"]
-Backend = Literal["compiled", "opti"]
-Solver = Literal["daqp", "osqp", "hpipm", "ipopt", "sqpmethod", "superscs"]
 ReferenceMode = Literal["track", "goals"]
 
 
@@ -92,21 +91,39 @@ class ControllerConfig:
     max_obstacle_constraints: Annotated[int, Field(ge=0, le=64)] = 3
     """Fixed number of half-plane constraint slots (moving obstacles plus walls)."""
     solver: Solver = "daqp"
-    """CasADi solver plugin: ``daqp``/``osqp``/``hpipm`` (QP), ``superscs`` (second-order
-    cones), ``ipopt`` or ``sqpmethod`` (NLP; sqpmethod solves its QPs with DAQP); ``hpipm``
-    needs the stage-wise formulation (used by both backends, docs/codegen.md)."""
-    backend: Backend = "compiled"
+    """CasADi solver plugin (``mpc_casadi/solvers/registry.py`` lists them): ``daqp``,
+    ``osqp``, ``hpipm``, ``qrqp`` (QP), ``superscs`` (second-order cones), ``ipopt`` or
+    ``sqpmethod`` (NLP; sqpmethod solves its QPs with DAQP)."""
+    layout: Layout = "auto"
+    """How the QP is laid out (docs/codegen.md): ``auto`` is the solver's default
+    (compiled: its first registered layout that holds the constraints, e.g. ``positions``
+    for DAQP; in-process: ``opti``, HPIPM ``ocp``); or one of the solver's registered
+    layouts (``opti``, ``positions``, ``condensed``, ``sparse``, ``ocp``), for both backends."""
+    backend: BackendKind = "compiled"
     """``compiled``: the MPC step generated to C and compiled (cached by structure; falls
-    back to ``opti`` with one line when no C compiler or no generable solver);
-    ``opti``: solved in-process by casadi.Opti."""
+    back to in-process with one line when no C compiler or no generable solver);
+    ``opti``: solved in-process (casadi.Opti, or the chosen ``layout``)."""
     fallback_steps: Annotated[int, Field(ge=0)] = 5
     """How many consecutive failed solves reuse the previous plan before braking."""
 
     def __post_init__(self) -> None:
         try:
-            check_solver(self.velocity_constraints, self.solver)
+            check_structure(structure_of(self))
         except UnsupportedSolverError as err:
             raise ValueError(str(err)) from None
+
+
+def structure_of(controller: ControllerConfig) -> MpcStructure:
+    """What of the controller's settings is baked into a solver."""
+    return MpcStructure(
+        horizon=controller.horizon,
+        velocity_constraints=controller.velocity_constraints,
+        acceleration_constraints=controller.acceleration_constraints,
+        n_slots=controller.max_obstacle_constraints,
+        solver=controller.solver,
+        polygon_sides=controller.polygon_sides,
+        layout=controller.layout,
+    )
 
 
 @dataclass(config=_STRICT)
@@ -273,3 +290,22 @@ def load_scenario(path: str | Path) -> Scenario:
         line = f" at line {mark.line + 1}" if mark is not None else ""
         raise ScenarioError(f"{path}: malformed YAML{line}") from None
     return scenario_from_dict(data, str(path))
+
+
+#: Filled in when a file holds only a ``controller`` (and ``robot``) mapping.
+_CONTROLLER_ONLY = {"name": "controller", "reference": {"waypoints": [[0.0, 0.0]]}}
+
+
+def load_scenario_or_controller(path: str | Path) -> Scenario:
+    """A scenario file, or a file holding only its ``controller`` (and ``robot``) mapping
+    (completed with a one-point reference), validated by the same rules."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as err:
+        raise ScenarioError(f"{path}: cannot read file ({err.strerror})") from None
+    except yaml.YAMLError:
+        data = None  # load_scenario below reports where the YAML is malformed
+    if isinstance(data, dict) and "reference" not in data and "name" not in data:
+        return scenario_from_dict(_CONTROLLER_ONLY | data, str(path))
+    return load_scenario(path)

@@ -1,12 +1,13 @@
-"""The MPC of :mod:`mpc_casadi.mpc` as low-level ``casadi.qpsol`` problems (OCP, sparse).
+"""The MPC of :mod:`.opti` as low-level ``casadi.qpsol`` problems: the ``ocp`` and ``sparse``
+layouts.
 
-The positions layout, the default for DAQP, is in :mod:`mpc_casadi.positions`, the
-condensed one in :mod:`mpc_casadi.condensed`; :func:`make_problem` picks the builder of
-a layout.
+The positions layout, the default for DAQP, is in :mod:`.positions`, the condensed one in
+:mod:`.condensed`; :func:`mpc_casadi.solvers.factory.make_problem` picks the builder of a
+layout.
 
-Same description (:class:`MpcStructure`), same runtime inputs (:class:`MpcSettings`,
-:class:`StepData`, one parameter vector), same answer as :class:`OptiMpc`, but laid out
-for speed and for structure-exploiting solvers:
+Same description (:class:`~mpc_casadi.problem.structure.MpcStructure`), same runtime
+inputs (settings and step data in one parameter vector), same answer as
+:class:`~.opti.OptiMpc`, but laid out for speed and for structure-exploiting solvers:
 
 * simple bounds are bounds (``lbx``/``ubx``), not rows of the constraint matrix;
 * variables are ordered stage by stage, ``[x_0 u_0 x_1 u_1 ... x_N]``, and constraints as
@@ -18,7 +19,7 @@ for speed and for structure-exploiting solvers:
   variable shared by all stages (which would break the stage structure). ``u(k-1)`` is
   left out when acceleration constraints are off.
 
-Cost and constraints are those of :class:`OptiMpc` term by term: stage costs
+Cost and constraints are those of :class:`~.opti.OptiMpc` term by term: stage costs
 q||xi(k+i) - ref||^2 + r||u - f u_ref||^2, terminal s||xi(k+N) - ref||^2, slack penalty s_p||s||^2
 (on stage 0, where s is bounded to [0, 1]); wheel speeds omega_min <= A(theta_i) u_i <=
 omega_max; |u_i - u_{i-1}| <= du_max; h . xi(k+i) - dl s <= l - dl for i = 1..N.
@@ -28,56 +29,21 @@ The quadratic velocity constraint is not a QP: structures using it keep the Opti
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import casadi as ca
 import numpy as np
 
-from .mpc import (
-    MpcSettings,
-    MpcStructure,
-    StepData,
-    StepResult,
-    _unpack_symbolic,
-    pack_parameters,
+from ..problem.parameters import (
     parameter_size,
+    u_ref_symbolic,
+    unpack_symbolic,
     wheel_matrix_symbolic,
 )
-
-#: QP plugins the stage-wise form is used with; each can be generated to C by CasADi.
-STAGEWISE_SOLVERS = ("hpipm", "daqp", "osqp", "qrqp")
+from ..problem.structure import MpcStructure
+from . import registry
 
 #: Bound standing in for "no bound" (HPIPM replaces infinities by its ``inf`` option anyway).
 _INF = np.inf
-
-
-def solver_options(solver: str) -> dict:
-    """Options that make each plugin accurate enough for a 1e-6 parity check, and quiet."""
-    common = {"error_on_fail": True, "print_time": False}
-    if solver == "hpipm":
-        # ``inf`` replaces infinite bounds; the OCP layout works relative to xi(k), so every
-        # real bound is far below it. The default 1e8 stalls the IPM at its iteration limit.
-        # Residuals of 1e-8 missed u(k) by 1.2e-6 with a barely active slack (1.5e-9);
-        # 1e-10 is out of reach on some problems.
-        tol = 1e-9
-        return common | {"inf": 1e3, "hpipm": {
-            "mode": "robust", "iter_max": 100, "res_g_max": tol, "res_b_max": tol,
-            "res_d_max": tol, "res_m_max": tol}}
-    if solver == "osqp":
-        return common | {"osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 40000,
-                                  "polish": True, "verbose": False}, "warm_start_primal": True}
-    if solver == "daqp":
-        # With s_p = 1e9 the slack columns of DAQP's M = A R^-1 are ~1e-5 of the others:
-        # - primal_tol (default 1e-6, on unit rows) stopped with u(k) 1.5e-6 off the exact
-        #   answer on steps with a barely active slack;
-        # - zero_tol (default 1e-11) took two obstacle rows that differ only in their slack
-        #   entries for linearly dependent, and stopped 0.15 % above the optimal cost
-        #   (IPOPT and Opti's DAQP agreed on the lower one; seed 487 of the parity test).
-        # The generated step (codegen/hot.py) uses the same settings.
-        return common | {"daqp": {"primal_tol": 1e-8, "zero_tol": 1e-15}}
-    if solver == "qrqp":
-        return common | {"print_iter": False, "print_header": False, "max_iter": 200}
-    return common
 
 
 @dataclass(frozen=True)
@@ -100,21 +66,6 @@ def stage_dims(structure: MpcStructure) -> StageDims:
     per_stage = (2 if structure.linear_velocity else 0) + (2 if carry else 0)
     ng = tuple([per_stage] + [per_stage + m] * (n - 1) + [m])
     return StageDims(n, nx, 2, ng, carry)
-
-
-Layout = Literal["ocp", "sparse", "condensed", "positions"]
-
-#: Layout each plugin gets by default: HPIPM needs the OCP structure; DAQP (dense, needs a
-#: positive definite Hessian) gets the positions layout, which its generated hot-started
-#: step exploits (docs/codegen.md has the measurements against the condensed one); the
-#: sparse solvers get the compact sparse form (no lifted copies).
-DEFAULT_LAYOUT: dict[str, Layout] = {"hpipm": "ocp", "daqp": "positions", "osqp": "sparse",
-                                     "qrqp": "sparse"}
-
-
-def _u_ref(P, k: int):
-    """The reference's own velocity over step k, scaled by the feedforward share."""
-    return P["feedforward"] * (P["ref"][k + 1] - P["ref"][k]) / P["tau"]
 
 
 class _Builder:
@@ -149,29 +100,27 @@ class StagewiseProblem:
     ``[u_0 xi_1 u_1 xi_2 ... xi_N, s]`` with xi(k) substituted by its value.
     """
 
-    def __init__(self, structure: MpcStructure, solver: str | None = None,
-                 options: dict | None = None, layout: Layout | None = None):
+    def __init__(self, structure: MpcStructure, layout: str, solver: str | None = None,
+                 options: dict | None = None):
         if structure.quadratic_velocity:
             raise ValueError("the quadratic velocity constraint is not a QP; use the Opti form")
         self.structure = structure
         self.solver = solver or structure.solver
-        if self.solver not in STAGEWISE_SOLVERS:
-            raise ValueError(f"solver {self.solver!r} is not one of {STAGEWISE_SOLVERS}")
-        self.layout: Layout = layout or DEFAULT_LAYOUT[self.solver]
+        self.layout = layout
         if self.solver == "hpipm" and self.layout != "ocp":
             raise ValueError("HPIPM needs the 'ocp' layout")
         self.dims = stage_dims(structure)
         self.p = ca.MX.sym("p", parameter_size(structure))
-        P = _unpack_symbolic(structure, self.p)
+        P = unpack_symbolic(structure, self.p)
         b = _Builder()
         if self.layout == "ocp":
             self._ocp(b, P)
         elif self.layout == "sparse":
             self._sparse(b, P)
         else:
-            raise ValueError("the condensed layout is built by make_problem (CondensedProblem)")
+            raise ValueError(f"layout {self.layout!r} is not built here (ocp, sparse)")
         wv, gv = ca.vertcat(*b.w), ca.vertcat(*b.g)
-        opts = solver_options(self.solver)
+        opts = registry.low_level_options(self.solver)
         if self.solver == "hpipm":
             n, d = structure.horizon, self.dims
             opts |= {"N": n, "nx": [d.nx] * (n + 1), "nu": [2] * n + [0], "ng": list(d.ng)}
@@ -225,7 +174,7 @@ class StagewiseProblem:
                 break
             u, iu = b.var(f"u{k}", 2)
             self.index_u.append(iu)
-            b.cost += P["r"] * ca.sumsqr(u - _u_ref(P, k))
+            b.cost += P["r"] * ca.sumsqr(u - u_ref_symbolic(P, k))
             nxt, ixn = b.var(f"x{k + 1}", nx)
             self.index_x.append(ixn[:2])
             # gap_k first, then con_k: the row order HPIPM's interface expects
@@ -251,7 +200,7 @@ class StagewiseProblem:
             if k >= 1:
                 b.cost += (P["s"] if k == n else P["q"]) * ca.sumsqr(xi - P["ref"][k])
             if k < n:
-                b.cost += P["r"] * ca.sumsqr(us[k] - _u_ref(P, k))
+                b.cost += P["r"] * ca.sumsqr(us[k] - u_ref_symbolic(P, k))
                 b.con(xi + P["tau"] * us[k] - xis[k + 1], 0, 0)
             last = (P["u_last"] if k == 0 else us[k - 1]) if k < n else None
             self._stage_terms(b, P, k, us[k] if k < n else None, last, xi, slack)
@@ -263,7 +212,7 @@ class StagewiseProblem:
         p = ca.MX.sym("p", self.p.numel())
         lbx, ubx, lbg, ubg = self.bounds(p)
         w = self.qp(p=p, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)["x"]
-        P = _unpack_symbolic(self.structure, p)
+        P = unpack_symbolic(self.structure, p)
         U = ca.horzcat(*[w[iu.tolist()] for iu in self.index_u])
         shift = P["xi0"] if self.layout == "ocp" else 0
         X = ca.horzcat(*[P["xi0"] if ix is None else w[ix.tolist()] + shift
@@ -271,60 +220,3 @@ class StagewiseProblem:
         S = w[self.index_s.tolist()] if self.structure.n_slots else ca.MX(0, 1)
         # cse: common subexpressions once, which keeps the generated C short
         return ca.Function(name, [p], [U, X, S], ["p"], ["U", "X", "S"], {"cse": True})
-
-
-def make_problem(structure: MpcStructure, solver: str | None = None,
-                 options: dict | None = None, layout: Layout | None = None):
-    """The low-level problem of ``structure`` in ``layout`` (default: the solver's)."""
-    solver = solver or structure.solver
-    if structure.velocity_constraints not in ("linear", "none", "quadratic", "both"):
-        raise ValueError(f"velocity constraints {structure.velocity_constraints!r} are not "
-                         "in the low-level formulation")
-    layout = layout or DEFAULT_LAYOUT.get(solver)
-    if layout == "positions":
-        from .positions import PositionsProblem
-
-        if solver != "daqp":
-            raise ValueError(f"solver {solver!r} does not take the positions layout")
-        return PositionsProblem(structure, solver, solver_options(solver) | (options or {}))
-    if layout == "condensed":
-        from .condensed import CondensedProblem
-
-        if solver not in STAGEWISE_SOLVERS or solver == "hpipm":
-            raise ValueError(f"solver {solver!r} does not take the condensed layout")
-        return CondensedProblem(structure, solver, solver_options(solver) | (options or {}))
-    return StagewiseProblem(structure, solver, options, layout)
-
-
-class StagewiseMpc:
-    """In-process backend on the stage-wise QP; same interface as :class:`OptiMpc`."""
-
-    def __init__(self, structure: MpcStructure, solver: str | None = None,
-                 options: dict | None = None, layout: Layout | None = None):
-        self.structure = structure
-        self.problem = make_problem(structure, solver, options, layout)
-        self.solver = self.problem.solver
-        self._step = self.problem.to_function()
-
-    def solve(self, settings: MpcSettings, data: StepData) -> StepResult:
-        p = pack_parameters(self.structure, settings, data)
-        try:
-            U, X, S = self._step(p)
-        except RuntimeError as err:
-            return failed_result(self.structure, str(err))
-        return result_from_arrays(self.structure, U, X, S, True, "solved")
-
-
-def failed_result(structure: MpcStructure, status: str) -> StepResult:
-    n, m = structure.horizon, structure.n_slots
-    return StepResult(np.full((n, 2), np.nan), np.full((n + 1, 2), np.nan), np.full(m, np.nan),
-                      False, status.splitlines()[-1][:200] if status else "failed")
-
-
-def result_from_arrays(structure: MpcStructure, U, X, S, success: bool, status: str):
-    n, m = structure.horizon, structure.n_slots
-    u = np.asarray(U, float).T.reshape(n, 2)
-    xi = np.asarray(X, float).T.reshape(n + 1, 2)
-    slack = np.asarray(S, float).ravel() if m else np.zeros(0)
-    finite = bool(np.all(np.isfinite(u)) and np.all(np.isfinite(xi)))
-    return StepResult(u, xi, slack, success and finite, status)

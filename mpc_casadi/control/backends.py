@@ -1,0 +1,54 @@
+"""The solver backends behind one interface, ``solve(settings, data) -> StepResult``.
+
+* ``opti``: in-process CasADi (:func:`mpc_casadi.solvers.factory.in_process`): the
+  ``casadi.Opti`` form for any plugin, or the structure's low-level layout.
+* ``compiled``: the generated C library of :mod:`mpc_casadi.codegen` (cached by
+  structure). When it cannot be had (no compiler, unwritable cache, a solver or
+  constraint family that does not generate to C, a failed build) one line says why and
+  the run goes on in-process.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Literal, Protocol
+
+from ..base.errors import UserError
+from ..codegen import LoadError, cached_solver
+from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
+from ..solvers import registry
+from ..solvers.factory import in_process
+
+BackendKind = Literal["compiled", "opti"]
+
+
+class MpcBackend(Protocol):
+    """What the :class:`~mpc_casadi.control.controller.Controller` calls every step."""
+
+    structure: MpcStructure
+
+    def solve(self, settings: MpcSettings, data: StepData) -> StepResult: ...
+
+
+def stderr_line(message: str) -> None:
+    print(f"mpc-casadi: {message}", file=sys.stderr)
+
+
+def make_backend(structure: MpcStructure, kind: BackendKind = "compiled",
+                 cache_dir: Path | str | None = None,
+                 notify: Callable[[str], None] = stderr_line) -> MpcBackend:
+    """The backend ``kind`` for ``structure``, falling back to in-process with one line."""
+    if kind == "opti":
+        return in_process(structure)
+    if kind != "compiled":
+        raise ValueError(f"unknown backend {kind!r}; expected 'compiled' or 'opti'")
+    reason = registry.codegen_unsupported(structure)
+    if reason is None:
+        try:
+            return cached_solver(structure, cache_dir, notify)
+        except (UserError, LoadError) as err:  # BuildError, an untested casadi, ...
+            reason = str(err)
+    notify(f"compiled backend unavailable: {reason}; running in-process")
+    return in_process(structure)

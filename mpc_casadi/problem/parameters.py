@@ -1,0 +1,81 @@
+"""The one flat parameter vector ``p``: settings first, then the step data.
+
+Every solver's step takes ``p`` (:func:`pack_parameters`); the generated C reads the same
+offsets (:func:`parameter_layout`), and the layouts build their CasADi expressions from the
+symbolic views of :func:`unpack_symbolic`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from functools import cache
+
+import casadi as ca
+import numpy as np
+
+from ..base.model import wheel_matrix_entries
+from .structure import MpcSettings, MpcStructure, StepData
+
+
+@cache  # called every step by pack_parameters; a structure's layout never changes
+def parameter_layout(structure: MpcStructure) -> dict[str, tuple[int, tuple[int, ...]]]:
+    """Offsets and shapes of each named block in the flat parameter vector."""
+    n, m = structure.horizon, structure.n_slots
+    shapes: dict[str, tuple[int, ...]] = {f.name: () for f in fields(MpcSettings)}
+    shapes.update(
+        xi0=(2,), ref=(n + 1, 2), theta=(n,), u_last=(2,), h=(m, n + 1, 2), l=(m, n + 1),
+        dl=(m, n + 1),
+    )
+    layout, offset = {}, 0
+    for name, shape in shapes.items():
+        layout[name] = (offset, shape)
+        offset += int(np.prod(shape, dtype=int))
+    return layout
+
+
+def parameter_size(structure: MpcStructure) -> int:
+    off, shape = list(parameter_layout(structure).values())[-1]
+    return off + int(np.prod(shape, dtype=int))
+
+
+def pack_parameters(structure: MpcStructure, settings: MpcSettings, data: StepData) -> np.ndarray:
+    """Flatten settings and step data into the parameter vector (row-major blocks)."""
+    p = np.empty(parameter_size(structure))
+    for name, (off, shape) in parameter_layout(structure).items():
+        value = getattr(settings, name) if not shape else getattr(data, name)
+        value = np.asarray(value, dtype=float)
+        if value.shape != shape:
+            raise ValueError(f"step data {name!r} has shape {value.shape}, expected {shape}")
+        p[off : off + value.size] = value.ravel()
+    return p
+
+
+def unpack_symbolic(structure: MpcStructure, p) -> dict[str, object]:
+    """Symbolic views (SX or MX) of the parameter blocks: scalars, vectors, lists of rows."""
+    out: dict[str, object] = {}
+    for name, (off, shape) in parameter_layout(structure).items():
+        size = int(np.prod(shape, dtype=int))
+        flat = p[off : off + size]
+        if len(shape) <= 1:
+            out[name] = flat
+        elif len(shape) == 2:  # rows of a row-major matrix, each a column vector
+            out[name] = [flat[i * shape[1] : (i + 1) * shape[1]] for i in range(shape[0])]
+        else:
+            out[name] = [
+                [flat[(j * shape[1] + i) * shape[2] : (j * shape[1] + i + 1) * shape[2]]
+                 for i in range(shape[1])]
+                for j in range(shape[0])
+            ]
+    return out
+
+
+def u_ref_symbolic(P: dict, k: int):
+    """The reference's own velocity over step k, scaled by the feedforward share [m/s]."""
+    return P["feedforward"] * (P["ref"][k + 1] - P["ref"][k]) / P["tau"]
+
+
+def wheel_matrix_symbolic(theta, epsilon, wheel_radius, wheel_distance):
+    """A_i of Eq. 3.55 as a CasADi expression (the entries of the NumPy one)."""
+    (a11, a12), (a21, a22) = wheel_matrix_entries(ca.cos(theta), ca.sin(theta), epsilon,
+                                                  wheel_radius, wheel_distance)
+    return ca.vertcat(ca.horzcat(a11, a12), ca.horzcat(a21, a22))

@@ -1,0 +1,102 @@
+"""The one place where a scenario becomes the lower layers' own parameters.
+
+Nothing below the simulation layer sees a :class:`~.config.Scenario`: the controller, the
+anchor-point generator and the perception pipeline each take a small dataclass, built
+here from the scenario's settings.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ..anchor.algorithm import AnchorParams
+from ..anchor.loop import AnchorLoop
+from ..control.backends import MpcBackend, make_backend, stderr_line
+from ..control.controller import Controller
+from ..perception import laser, pipeline, segmentation, tracking
+from ..perception.social import PersonalSpace
+from ..problem.structure import MpcSettings, MpcStructure
+from ..problem.terminal import terminal_scalar
+from .config import Scenario, structure_of
+from .reference import TimedPath
+
+
+def structure(scenario: Scenario) -> MpcStructure:
+    """What is baked into the scenario's solver."""
+    return structure_of(scenario.controller)
+
+
+def settings(scenario: Scenario) -> MpcSettings:
+    """The MPC's runtime numbers (weights, limits, tau) of a scenario."""
+    robot, c = scenario.robot, scenario.controller
+    return MpcSettings(
+        q=c.Q,
+        r=c.R,
+        s=terminal_scalar(c.S, c.Q, c.R, c.tau),
+        slack_weight=c.slack_weight,
+        tau=c.tau,
+        epsilon=robot.epsilon,
+        wheel_radius=robot.wheel_radius,
+        wheel_distance=robot.wheel_distance,
+        omega_min=robot.v_min / robot.wheel_radius,
+        omega_max=robot.v_max / robot.wheel_radius,
+        du_max=robot.a_max * c.tau,
+        v_max=robot.v_max,
+        feedforward=1.0 if c.feedforward else 0.0,
+    )
+
+
+def personal_space(scenario: Scenario) -> PersonalSpace | None:
+    """The personal space for ``avoidance.position_constraints: social``, else None."""
+    a = scenario.avoidance
+    if a.position_constraints != "social":
+        return None
+    return PersonalSpace(passing_side=a.passing_side)
+
+
+def perception_params(scenario: Scenario) -> pipeline.PerceptionParams | None:
+    """Perception settings of a scenario; None unless ``sensor.mode: laser``."""
+    s = scenario.sensor
+    if s.mode != "laser":
+        return None
+    return pipeline.PerceptionParams(
+        laser=laser.LaserSpec(range_max=s.range, resolution_deg=s.resolution_deg,
+                              noise_std=s.noise_std, dropout=s.dropout),
+        segmentation=segmentation.SegmentationParams(noise_std=s.noise_std),
+        tracker=tracking.TrackerParams(max_age=s.track_max_age),
+        n_lines=scenario.controller.max_obstacle_constraints,
+    )
+
+
+def anchor_loop(scenario: Scenario, path: TimedPath, steps: int) -> AnchorLoop | None:
+    """The anchor-point generator of ``avoidance.anchor_points``, else None; it starts on
+    the whole reference (Assumption 1: T_ref reaches the final position), then its end."""
+    if not scenario.avoidance.anchor_points:
+        return None
+    rob, c = scenario.robot, scenario.controller
+    params = AnchorParams(tau=c.tau, speed=scenario.reference.speed, robot_radius=rob.radius,
+                          safety_distance=scenario.avoidance.safety_distance,
+                          point_offset=rob.epsilon)
+    count = max(steps, int(np.ceil(path.duration / c.tau))) + c.horizon + 1
+    samples = path.at(c.tau * np.arange(count))
+    return AnchorLoop(params, c.horizon, np.asarray(samples, float), len(scenario.obstacles))
+
+
+def build_controller(scenario: Scenario, backend: MpcBackend | None = None,
+                     cache_dir: Path | None = None,
+                     notify: Callable[[str], None] = stderr_line) -> Controller:
+    """The controller a scenario asks for; its backend from ``controller.backend`` unless
+    given (the compiled one is cached in ``cache_dir``; ``notify`` gets its one-liners)."""
+    c = scenario.controller
+    mpc = structure(scenario)
+    if backend is None:
+        backend = make_backend(mpc, c.backend, cache_dir, notify)
+    return Controller(
+        structure=mpc, settings=settings(scenario), backend=backend,
+        robot_radius=scenario.robot.radius,
+        safety_distance=scenario.avoidance.safety_distance, fallback_steps=c.fallback_steps,
+        use_position_constraints=scenario.avoidance.position_constraints != "none",
+        personal_space=personal_space(scenario))
