@@ -10,9 +10,9 @@ from mpc_casadi.anchor import window
 from mpc_casadi.anchor.loop import LOG_SAMPLES
 from mpc_casadi.bench import avoidance as bench
 from mpc_casadi.cli import main
+from mpc_casadi.report.summary import summarize
 from mpc_casadi.sim.config import scenario_from_dict
 from mpc_casadi.sim.loop import run
-from mpc_casadi.report.summary import summarize
 
 CROSSING = {
     "name": "crossing",

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from mpc_casadi.cli import main
-from mpc_casadi.sim.loop import run
 from mpc_casadi.report.summary import summarize
+from mpc_casadi.sim.loop import run
 
 
 def test_wall_scenario_meets_the_thesis_claims(thesis):

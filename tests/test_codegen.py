@@ -23,14 +23,14 @@ from test_stagewise import (
     wheel_bound_active,
 )
 
-from mpc_casadi.control.backends import make_backend
 from mpc_casadi.codegen import BuildError, LoadError, build, cached_solver, generate, load
 from mpc_casadi.codegen.driver import parse_summary, write_inputs
 from mpc_casadi.codegen.generate import LIBRARY
+from mpc_casadi.control.backends import make_backend
+from mpc_casadi.problem.parameters import pack_parameters
 from mpc_casadi.problem.structure import MpcStructure
 from mpc_casadi.solvers.opti import OptiMpc
 from mpc_casadi.solvers.registry import UnsupportedSolverError
-from mpc_casadi.problem.parameters import pack_parameters
 
 N, M = 5, 2
 STRUCTURE = MpcStructure(N, "linear", True, M, "daqp")

@@ -7,11 +7,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from mpc_casadi.sim.config import scenario_from_dict
-from mpc_casadi.control.controller import Controller, ControllerState, Outcome
 from mpc_casadi.base.model import point_position, wheel_matrix
+from mpc_casadi.control.controller import Controller, ControllerState, Outcome
 from mpc_casadi.problem.structure import StepResult
 from mpc_casadi.sim.adapters import build_controller
+from mpc_casadi.sim.config import scenario_from_dict
 
 SCENARIO = scenario_from_dict({"name": "c", "controller": {"horizon": 10},
                                "reference": {"waypoints": [[0, 0], [10, 0]]}})

@@ -3,18 +3,17 @@
 from __future__ import annotations
 
 import dataclasses
-
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from mpc_casadi.sim.config import ScenarioError, scenario_from_dict
 from mpc_casadi.control.constraints import ConstraintParams, assemble
 from mpc_casadi.perception import social
-from mpc_casadi.sim.adapters import build_controller
-from mpc_casadi.sim.loop import obstacle_states, run
 from mpc_casadi.report.summary import summarize
+from mpc_casadi.sim.adapters import build_controller
+from mpc_casadi.sim.config import ScenarioError, scenario_from_dict
+from mpc_casadi.sim.loop import obstacle_states, run
 
 
 def _with(sc, **changes):

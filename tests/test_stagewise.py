@@ -13,14 +13,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from mpc_casadi.base.model import wheel_matrix
 from mpc_casadi.bench import problems as problems_
 from mpc_casadi.bench.problems import random_problem
-from mpc_casadi.base.model import wheel_matrix
 from mpc_casadi.problem.structure import MpcSettings, MpcStructure, StepData
+from mpc_casadi.solvers.factory import FunctionMpc, make_problem
 from mpc_casadi.solvers.opti import OptiMpc
 from mpc_casadi.solvers.registry import UnsupportedSolverError
 from mpc_casadi.solvers.stagewise import StagewiseProblem
-from mpc_casadi.solvers.factory import FunctionMpc, make_problem
 
 SETTINGS = MpcSettings()
 TOL = 1e-6

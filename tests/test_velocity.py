@@ -10,15 +10,15 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from mpc_casadi.base.model import point_position, wheel_matrix
 from mpc_casadi.cli import main
 from mpc_casadi.codegen import cached_solver
-from mpc_casadi.sim.config import ScenarioError, scenario_from_dict
 from mpc_casadi.control.controller import Controller, Outcome
-from mpc_casadi.base.model import point_position, wheel_matrix
 from mpc_casadi.problem.structure import MpcSettings, MpcStructure, StepData, StepResult
+from mpc_casadi.problem.velocity import polygon_conservatism, polygon_normals, polygon_offset
+from mpc_casadi.sim.config import ScenarioError, scenario_from_dict
 from mpc_casadi.solvers.opti import OptiMpc
 from mpc_casadi.solvers.registry import UnsupportedSolverError
-from mpc_casadi.problem.velocity import polygon_conservatism, polygon_normals, polygon_offset
 
 N, M = 8, 3
 SETTINGS = MpcSettings(feedforward=0.0)
