@@ -1,4 +1,4 @@
-"""One perception pass: scan + segmentation + tracking + constraints (issue 6).
+"""One perception pass: scan + segmentation + tracking + constraints (docs/perception.md).
 
 Run from the repository root: ``python -m benchmarks.perception --out DIR`` (or
 ``mpc-casadi bench perception --out DIR``, the same code). Target: median < 2 ms for 1000

@@ -1,3 +1,24 @@
-"""mpc_casadi: tracking MPC with obstacle avoidance for differential-drive wheelchairs."""
+"""mpc_casadi: tracking MPC with obstacle avoidance for differential-drive wheelchairs.
+
+The package is layered; each layer imports only from the ones below it (checked by
+import-linter, ``pyproject.toml``)::
+
+    cli                 the mpc-casadi command
+    bench               the benchmarks behind `mpc-casadi bench`
+    report              summary.json, plots, the output folder
+    sim                 scenario files -> adapters -> the closed loop (plant, sensing)
+    control             constraints from what is seen, backend choice, the controller step
+    codegen             generate -> build -> load (cached by a hash of the formulation)
+    solvers             one registry; the Opti form and the low-level layouts
+    anchor | perception the anchor-point generator; laser, tracking, social constraints
+    problem             MpcStructure (baked) / MpcSettings, StepData (runtime), p
+    base                errors, cache folders, plane geometry, the wheelchair model
+
+One control step, as the simulator drives it::
+
+    scenario --adapters--> Controller(structure, settings, backend)
+    pose, obstacles, walls --> control.constraints --> StepData --> backend.solve
+        --> StepResult --> validate / fall back / brake --> limit --> wheel speeds
+"""
 
 __version__ = "0.1.0"

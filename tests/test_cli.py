@@ -1,4 +1,4 @@
-"""Bad input: one clear line on stderr, exit 2, nothing written (SPEC section 5)."""
+"""Bad input: one clear line on stderr, exit 2, nothing written (README, "Command line")."""
 
 from __future__ import annotations
 

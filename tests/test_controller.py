@@ -1,4 +1,4 @@
-"""The controller never emits a non-finite or out-of-limit command (SPEC section 5)."""
+"""The controller never emits a non-finite or out-of-limit command (docs/algorithm.md)."""
 
 from __future__ import annotations
 

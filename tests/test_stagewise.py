@@ -1,4 +1,5 @@
-"""The low-level qpsol formulations agree with the Opti reference on random problems.
+"""Helpers of the parity tests (tests/test_registry.py loops them over every solver), and
+the low-level formulations' own checks.
 
 Problems are built so that they are feasible, and (by the ``violated`` slots) so that the
 slacks must be active, and (by a far reference) so that the wheel-speed bounds are.
@@ -63,28 +64,6 @@ def violation_and_cost(data: StepData, res, accel: bool = True,
     return problems_.violation_and_cost(data, res, SETTINGS, accel, velocity)
 
 
-# With s_p = 1e9 an active slack makes the KKT system ill-conditioned (multipliers ~1e9):
-# DAQP then meets the constraints to ~1e-6 only in the Opti form, and the first inputs of
-# two correct solvers differ by up to ~1e-5 (docs/codegen.md). Inactive slacks: 1e-6.
-# DAQP on the sparse layout (dynamics as equality rows) is not tested for parity: it
-# returns "solved" with constraints missed by O(1) on some problems with active slacks
-# (found by this test; docs/codegen.md).
-@pytest.mark.parametrize("layout", ["positions", "condensed"])
-@given(problem=problems)
-def test_daqp_layouts_agree_with_opti(layout, problem):
-    data = random_problem(**problem)
-    ref = opti(problem["n"], problem["m"]).solve(SETTINGS, data)
-    got = lowlevel(problem["n"], problem["m"], "daqp", layout).solve(SETTINGS, data)
-    assert got.success  # every problem is feasible; Opti's DAQP does fail on a few
-    viol, cost = violation_and_cost(data, got)
-    # The positions layout refines its answer on the KKT system of DAQP's working set.
-    assert viol <= (TOL if layout == "positions" else violation_tol(got.slack))
-    if not ref.success:
-        return
-    viol_ref, cost_ref = violation_and_cost(data, ref)
-    assert_agrees_or_is_better(got, ref, viol, cost, viol_ref, cost_ref)
-
-
 def assert_agrees_or_is_better(got, ref, viol, cost, viol_ref, cost_ref) -> None:
     """The first inputs agree, or the reference's answer is the worse one: it misses the
     constraints, or ours meets them at a lower cost (DAQP's answer on the sparse and Opti
@@ -110,25 +89,6 @@ def test_constraint_families_can_be_switched_off(accel, velocity, problem):
     if ref.success:
         assert_agrees_or_is_better(got, ref, *violation_and_cost(data, got, accel, velocity),
                                    *violation_and_cost(data, ref, accel, velocity))
-
-
-@given(problem=problems.filter(lambda p: not p["violated"]))
-@settings(max_examples=15)
-def test_hpipm_agrees_with_opti_when_slacks_are_inactive(problem):
-    # With s_p = 1e9 and an active slack HPIPM stalls at its iteration limit: the
-    # multipliers reach ~1e9 (docs/codegen.md); it is only trusted on the other problems.
-    data = random_problem(**problem)
-    ref = opti(problem["n"], problem["m"]).solve(SETTINGS, data)
-    got = lowlevel(problem["n"], problem["m"], "hpipm", None).solve(SETTINGS, data)
-    assert ref.success and got.success
-    if np.max(np.abs(got.u[0] - ref.u[0])) <= TOL:
-        return
-    # HPIPM stops at residuals of 1e-9: along a flat direction of the cost u(k) can then
-    # be a few 1e-6 off at a cost within 1e-8 (seed 467725, n 8, m 0: 2.6e-6, 2.4e-9).
-    viol, cost = violation_and_cost(data, got)
-    viol_ref, cost_ref = violation_and_cost(data, ref)
-    assert viol <= TOL and cost <= cost_ref * (1 + 1e-8) + 1e-12
-    np.testing.assert_allclose(got.u[0], ref.u[0], atol=1e-5, rtol=0)
 
 
 def test_random_problems_exercise_active_slacks_and_wheel_bounds():

@@ -17,6 +17,7 @@ from mpc_casadi.control.controller import Controller, Outcome
 from mpc_casadi.problem.structure import MpcSettings, MpcStructure, StepData, StepResult
 from mpc_casadi.problem.velocity import polygon_conservatism, polygon_normals, polygon_offset
 from mpc_casadi.sim.config import ScenarioError, scenario_from_dict
+from mpc_casadi.solvers import registry
 from mpc_casadi.solvers.opti import OptiMpc
 from mpc_casadi.solvers.registry import UnsupportedSolverError
 
@@ -147,7 +148,8 @@ def test_compiled_sqpmethod_matches_in_process(tmp_path):
         np.testing.assert_allclose(b.u, a.u, atol=1e-7)
 
 
-@pytest.mark.parametrize("name", ["osqp", "daqp", "qrqp", "hpipm"])
+@pytest.mark.parametrize("name", [s for s in registry.SOLVERS
+                                  if registry.info(s).kind is registry.Kind.QP])
 @pytest.mark.parametrize("velocity", ["quadratic", "both"])
 def test_qp_solvers_are_refused_for_the_cone(name, velocity):
     with pytest.raises(UnsupportedSolverError) as err:

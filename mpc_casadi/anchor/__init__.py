@@ -6,7 +6,6 @@ merging points). See docs/anchor_points.md.
 """
 
 from .algorithm import (
-    AnchorKind,
     AnchorParams,
     AnchorResult,
     Avoidance,
@@ -15,6 +14,7 @@ from .algorithm import (
     shift,
     window,
 )
+from .anchor_point import AnchorKind
 from .collision import (
     ObstacleFrame,
     Partitions,

@@ -7,7 +7,7 @@ Every thesis scenario (5.5, 5.6, 5.7 three and opposite) runs in closed loop wit
 * ``anchor``: anchor points alone (``position_constraints: none``);
 * ``none``: neither, for reference.
 
-Writes ``avoidance.csv`` (SPEC columns, plus ``final_path_error``, the distance of P to the
+Writes ``avoidance.csv`` (the README's columns, plus ``final_path_error``, the distance of P to the
 original path at the end, ``avoided``, the obstacles the generator ever avoided, and the
 generator's time per step), ``avoidance.md`` and, per scenario, the avoidance snapshots and
 distances of the anchor run and a clearance comparison (PNG).

@@ -127,13 +127,12 @@ def _in_process(structure: MpcStructure, quick: bool):
         return lambda: in_process(replace(structure, solver=solver, layout=layout))
 
     out = [("daqp", "opti"), ("osqp", "opti"), ("ipopt", "opti"), ("daqp", "positions"),
-           ("hpipm", "ocp"), ("qrqp", "sparse")]
+           ("hpipm", "ocp")]
     return [(s, lay, make(s, lay)) for s, lay in (out[:3] if quick else out)]
 
 
 #: Compiled (solver, layout) pairs; the first is the default.
-COMPILED = (("daqp", "positions"), ("daqp", "condensed"), ("hpipm", "ocp"), ("osqp", "sparse"),
-            ("qrqp", "sparse"))
+COMPILED = (("daqp", "positions"), ("daqp", "condensed"), ("hpipm", "ocp"), ("osqp", "sparse"))
 
 
 def c_driver(structure: MpcStructure, calls, workdir: Path, rate: float = 1000.0,
@@ -185,7 +184,7 @@ def run_benchmark(out_dir: Path, horizons=HORIZONS, steps=STEPS, quick=False,
 
 def _peers(n, calls, reference, log) -> list[Row]:
     try:
-        from .peers import DoMpcBackend
+        from .peers import DoMpcBackend  # do-mpc: the optional 'peers' extra
     except ImportError as err:  # the optional 'peers' extra
         log(f"  do-mpc not measured: {err}")
         return []

@@ -18,7 +18,6 @@ import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import asdict, replace
-from functools import cache
 from pathlib import Path
 
 import casadi as ca
@@ -36,7 +35,6 @@ FORMULATION_PACKAGES = ("base", "problem", "solvers", "codegen")
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 
 
-@cache
 def formulation_hash(root: Path = PACKAGE_ROOT) -> str:
     """Hash of the source files (Python, C, templates) of :data:`FORMULATION_PACKAGES`
     under the package folder ``root``."""

@@ -34,6 +34,15 @@ def _axes(ax: Axes | None, figsize=(7, 4)) -> Axes:
     return ax
 
 
+def _time_axes(ax: Axes, ylabel: str, title: str) -> Axes:
+    """Label a plot against time and add its legend."""
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize="small")
+    return ax
+
+
 def plot_trajectory(result: RunResult, ax: Axes | None = None, snapshots: int = 4) -> Axes:
     """Robot path, reference, obstacles (with circles at a few times) and walls."""
     ax = _axes(ax, (7, 7))
@@ -96,11 +105,7 @@ def plot_velocity(result: RunResult, ax: Axes | None = None) -> Axes:
         ax.plot(log["t"], log["u"][:, 1], label="$v_{Py}$")
         ax.plot(log["t"], np.linalg.norm(log["u"], axis=1), label="$\\|v_P\\|$")
     ax.axhline(v_max, color="tab:purple", ls="--", label="$v_{max}$")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("velocity [m/s]")
-    ax.set_title("velocity of P")
-    ax.legend(fontsize="small")
-    return ax
+    return _time_axes(ax, "velocity [m/s]", "velocity of P")
 
 
 def plot_wheel_speeds(result: RunResult, ax: Axes | None = None) -> Axes:
@@ -112,11 +117,7 @@ def plot_wheel_speeds(result: RunResult, ax: Axes | None = None) -> Axes:
         ax.plot(log["t"], log["wheels_cmd"][:, 0], label="$\\omega_R$")
     ax.axhline(rob.v_max / rob.wheel_radius, color="tab:purple", ls="--", label="bounds")
     ax.axhline(rob.v_min / rob.wheel_radius, color="tab:purple", ls="--")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("wheel speed [rad/s]")
-    ax.set_title("wheel speeds")
-    ax.legend(fontsize="small")
-    return ax
+    return _time_axes(ax, "wheel speed [rad/s]", "wheel speeds")
 
 
 def plot_loop_time(result: RunResult, ax: Axes | None = None) -> Axes:
@@ -126,11 +127,7 @@ def plot_loop_time(result: RunResult, ax: Axes | None = None) -> Axes:
     if result.steps:
         ax.semilogy(log["t"], log["loop_time"] * 1e3, ".", ms=3)
     ax.axhline(result.scenario.controller.tau * 1e3, color="tab:red", ls="--", label="tau")
-    ax.set_xlabel("t [s]")
-    ax.set_ylabel("loop time [ms]")
-    ax.set_title("loop time per step")
-    ax.legend(fontsize="small")
-    return ax
+    return _time_axes(ax, "loop time [ms]", "loop time per step")
 
 
 PLOTS = {

@@ -1,4 +1,4 @@
-"""The machine-readable summary of a run (``summary.json``, SPEC section 4).
+"""The machine-readable summary of a run (``summary.json``, README "Command line").
 
 Every number is computed from the run's log, so anyone can recompute it from
 ``log.npz``. Definitions (distances are centre to centre, at the control steps):

@@ -92,7 +92,7 @@ class ControllerConfig:
     """Fixed number of half-plane constraint slots (moving obstacles plus walls)."""
     solver: Solver = "daqp"
     """CasADi solver plugin (``mpc_casadi/solvers/registry.py`` lists them): ``daqp``,
-    ``osqp``, ``hpipm``, ``qrqp`` (QP), ``superscs`` (second-order cones), ``ipopt`` or
+    ``osqp``, ``hpipm`` (QP), ``superscs`` (second-order cones), ``ipopt`` or
     ``sqpmethod`` (NLP; sqpmethod solves its QPs with DAQP)."""
     layout: Layout = "auto"
     """How the QP is laid out (docs/codegen.md): ``auto`` is the solver's default

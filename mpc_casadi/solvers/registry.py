@@ -66,8 +66,9 @@ class SolverInfo:
     linkage: Linkage | None = None
     """What its generated C links; None when it does not generate self-contained C."""
     exact_with_active_slack: bool = True
-    """False when it cannot be trusted to 1e-6 with an active slack at s_p = 1e9 (HPIPM's
-    interior point stalls at its iteration limit: docs/codegen.md)."""
+    """False when it fails or stalls with an active slack at s_p = 1e9 (docs/codegen.md):
+    HPIPM's interior point stops at its iteration limit, and OSQP fails at the tolerances
+    parity needs. Such a solver is for comparisons, not for the robot."""
 
     @property
     def generates_c(self) -> bool:
@@ -98,7 +99,8 @@ SOLVERS: Mapping[str, SolverInfo] = _frozen({s.name: s for s in (
         qp_options=_frozen({"osqp": {"eps_abs": 1e-10, "eps_rel": 1e-10, "max_iter": 40000,
                                      "polish": True, "verbose": False},
                             "warm_start_primal": True}),
-        linkage=Linkage(("osqp",), ("libosqpstatic.a",))),
+        linkage=Linkage(("osqp",), ("libosqpstatic.a",)),
+        exact_with_active_slack=False),
     SolverInfo(
         "hpipm", Kind.QP, ("ocp",), in_process="ocp",
         # ``inf`` replaces infinite bounds; the OCP layout works relative to xi(k), so
@@ -111,10 +113,6 @@ SOLVERS: Mapping[str, SolverInfo] = _frozen({s.name: s for s in (
         linkage=Linkage(("hpipm_*.h", "blasfeo*.h"), ("libhpipm.so", "libblasfeo.so.0"),
                         shared=True),
         exact_with_active_slack=False),
-    SolverInfo(
-        "qrqp", Kind.QP, ("sparse",),
-        qp_options=_frozen({"print_iter": False, "print_header": False, "max_iter": 200}),
-        linkage=Linkage((), ())),
     SolverInfo(
         "superscs", Kind.SOC, ("opti",),
         opti_options=_frozen({"superscs.eps": 1e-6, "superscs.verbose": 0,
