@@ -1,4 +1,4 @@
-"""Geometry of thesis Chapter 4 (mpc_casadi.anchor.geometry / collision)."""
+"""Geometry of thesis Chapter 4 (mpc_casadi.base.geometry, mpc_casadi.anchor.collision)."""
 
 import numpy as np
 from hypothesis import given, settings

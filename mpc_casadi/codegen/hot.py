@@ -2,7 +2,7 @@
 the answer, and the glue (``hot_daqp.c``, ``hot_ldp.c``) that drives DAQP's own C API
 between calls.
 
-See :mod:`mpc_casadi.positions` for the formulation, ``hot_daqp.c`` for what is kept
+See :mod:`mpc_casadi.solvers.positions` for the formulation, ``hot_daqp.c`` for what is kept
 between calls and ``hot_ldp.c`` for DAQP's iteration on an implicit M. The result has
 the calling convention of CasADi-generated code (``mpc_step``, ``mpc_step_work``,
 ``mpc_step_sparsity_out``, ...).

@@ -1,7 +1,6 @@
 """Perception in simulation: what a real wheelchair knows, not ground truth (thesis 3.1, 3.7).
 
-Modules (import them directly; this package imports nothing eagerly, so
-:mod:`mpc_casadi.constraints` can use :mod:`.social` without an import cycle):
+Modules (NumPy and SciPy on :mod:`mpc_casadi.base`; import them directly):
 
 * :mod:`.laser` - simulated 360-degree 2D laser (ray casting, noise, dropouts);
 * :mod:`.segmentation` - breakpoint segmentation, polylines, convexification (3.1);

@@ -1,7 +1,7 @@
 """Line constraints from perceived convex chains (thesis 3.7.2).
 
 Each segment of a chain gets its maximally-violated line from
-:func:`mpc_casadi.constraints.wall_lines` (closest endpoint when the robot's projection
+:func:`mpc_casadi.base.geometry.wall_lines` (closest endpoint when the robot's projection
 falls outside the segment, the segment's own line when inside). A convex chain then needs
 one line only: among its segments' lines, those that leave the whole chain on the far side,
 the one farthest from the robot ("maximally violated", it frees the most space). When no

@@ -172,7 +172,7 @@ def social_half_planes(centres, velocity, robot_pred, robot_velocity, ped_radius
     robot_velocity: predicted P and its velocity (N+1, 2); ped_radius, contact_radius (...,):
     the pedestrian's circle and the virtual box as the MPC sees it (r_robot + r_pedestrian
     + epsilon) [m]. Leading axes are pedestrians. Returns (h, l, dl) like
-    :func:`mpc_casadi.constraints.obstacle_half_planes`: h . xi <= l is the tangent at P1,
+    :func:`mpc_casadi.control.constraints.obstacle_half_planes`: h . xi <= l is the tangent at P1,
     dl = Delta l_sl (|h| = 1, so Delta l = Delta l_sl, Eq. 3.75).
     """
     centres = np.asarray(centres, dtype=float)

@@ -98,7 +98,7 @@ def plot_personal_space(ps: social.PersonalSpace | None = None, speed: float = 1
 
 def save_scan_plots(result, out_dir) -> list[Path]:
     """``scan_closest.png`` and ``scan_last.png`` of a laser run (a
-    :class:`mpc_casadi.simulation.RunResult` with perception snapshots)."""
+    :class:`mpc_casadi.sim.loop.RunResult` with perception snapshots)."""
     segs = np.asarray(result.scenario.map.segments, dtype=float).reshape(-1, 2, 2)
     paths = []
     for name, snap in result.perception.items():

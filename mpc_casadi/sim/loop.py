@@ -110,7 +110,7 @@ class RunResult:
     error: str | None = None
     notes: list[str] = field(default_factory=list)
     perception: dict = field(default_factory=dict)
-    """``sensor.mode: laser``: perception passes kept for plots (perception.sensing)."""
+    """``sensor.mode: laser``: perception passes kept for plots (sim/sensing.py)."""
 
     @property
     def steps(self) -> int:
