@@ -111,10 +111,12 @@ def test_the_limit_is_the_closest_admissible_command(theta, ux, uy, wx, wy):
     a = wheel_matrix(theta, st_.epsilon, st_.wheel_radius, st_.wheel_distance)
     bound = min(st_.omega_max, -st_.omega_min)
     assert np.all(np.abs(a @ u) <= bound * (1 + 1e-9))  # the wheels always hold
+    heading = np.array([np.cos(theta), np.sin(theta)])
+    assert heading @ u >= -st_.v_reverse - 1e-9  # and so does the reverse-speed limit
     # Brute force over a fine grid of the acceleration box: nothing admissible is closer.
     g = np.linspace(-st_.du_max, st_.du_max, 81)
     grid = u_last + np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
-    ok = grid[np.all(np.abs(grid @ a.T) <= bound, axis=1)]
+    ok = grid[np.all(np.abs(grid @ a.T) <= bound, axis=1) & (grid @ heading >= -st_.v_reverse)]
     if len(ok):
         assert np.all(np.abs(u - u_last) <= st_.du_max + 1e-9)
         best = np.min(np.linalg.norm(ok - wanted, axis=1))

@@ -36,6 +36,9 @@ class HalfPlanes:
     source: np.ndarray
     """(M,) what fills each slot: obstacle index >= 0, -1 - segment index for walls,
     and ``INACTIVE`` for an empty slot."""
+    relaxed: np.ndarray
+    """(M,) the slot's contact line was moved to where braking would take P
+    (:func:`within_reach`): P is inside it, or cannot stay out of it."""
 
 
 INACTIVE = np.iinfo(np.int64).min
@@ -143,4 +146,30 @@ def assemble(params: ConstraintParams, robot_pred: np.ndarray, obstacles: np.nda
     source = np.full(n_slots, INACTIVE, dtype=np.int64)
     for k, (_, src, h, l, dl) in enumerate(candidates[:n_slots]):
         h_all[k], l_all[k], dl_all[k], source[k] = h, l, dl, src
-    return HalfPlanes(h_all, l_all, dl_all, source)
+    return HalfPlanes(h_all, l_all, dl_all, source, np.zeros(n_slots, dtype=bool))
+
+
+#: How far inside a moved contact line the braking path stays [m]: above the solvers'
+#: primal tolerances, so the braking path is strictly feasible.
+REACH_TOL = 1e-6
+
+
+def within_reach(planes: HalfPlanes, path: np.ndarray) -> HalfPlanes:
+    """The constraints with every contact line that ``path`` (N+1, 2) crosses moved to it.
+
+    The slack relaxes only the margin, never the contact line, so when P already is
+    inside a contact line (it starts in a margin, or an obstacle closes in faster than
+    the robot can retreat) the MPC has no answer, and the robot froze or braked blindly.
+    Moving each such line, stage by stage, to where ``path`` (braking within the
+    acceleration limit) puts P, makes braking feasible (with s = 1), so the MPC always
+    has an answer no worse than braking for that constraint, and the margin beyond the
+    moved line still rewards every motion away from the obstacle. Lines the path stays
+    behind are unchanged.
+    """
+    reach = np.einsum("jik,ik->ji", planes.h, np.asarray(path, dtype=float)) + REACH_TOL
+    moved = reach > planes.l
+    moved[:, 0] = False  # xi(k) itself is not constrained
+    if not moved.any():
+        return planes
+    return HalfPlanes(planes.h, np.where(moved, reach, planes.l), planes.dl, planes.source,
+                      planes.relaxed | moved.any(axis=1))

@@ -14,7 +14,7 @@ acceleration limit.
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -24,17 +24,26 @@ from ..problem import velocity
 from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
 from . import constraints
 from .backends import MpcBackend
+from .turning import TurnParams, heading_error, is_turning, turn_window, turns
 
 #: Tolerance on constraint satisfaction when a solver's answer is checked [relative].
 CHECK_TOL = 1e-6
+#: A slack above this means a margin is in use.
+SLACK_ACTIVE = 1e-6
 
 
 class Outcome(enum.IntEnum):
     """What produced the command of a step."""
 
     SOLVED = 0
+    """The MPC's answer."""
     FALLBACK = 1
+    """The previous plan, shifted one step (the MPC had no answer)."""
     BRAKE = 2
+    """Braking within the acceleration limit (no answer for ``fallback_steps`` steps)."""
+    RECOVERY = 3
+    """The answer of the recovery problem: the MPC had none, P being inside a contact
+    line or unable to stay out of one (:func:`.constraints.within_reach`)."""
 
 
 @dataclass(frozen=True)
@@ -47,6 +56,11 @@ class ControllerState:
     """Input applied at the previous step (2,) [m/s]."""
     failures: int = 0
     """Consecutive steps without an accepted solution."""
+    turning: bool = False
+    """Turning on the spot towards a reference behind the robot (:mod:`.turning`)."""
+    turn_blocked: bool = False
+    """Turning was given up (an obstacle or a wall in the way) until the heading error
+    falls below the start threshold."""
 
     @classmethod
     def initial(cls, horizon: int) -> ControllerState:
@@ -68,6 +82,8 @@ class StepOutput:
     """Constraints used."""
     predicted: np.ndarray
     """Predicted positions of P used to place the constraints (N+1, 2)."""
+    turning: bool = False
+    """The MPC tracked the turn reference of :mod:`.turning` instead of ``ref``."""
 
 
 class Controller:
@@ -76,16 +92,19 @@ class Controller:
     def __init__(self, *, structure: MpcStructure, settings: MpcSettings,
                  backend: MpcBackend, robot_radius: float, safety_distance: float,
                  fallback_steps: int, use_position_constraints: bool,
-                 personal_space: PersonalSpace | None = None):
+                 personal_space: PersonalSpace | None = None,
+                 turn: TurnParams | None = TurnParams()):
         """``backend`` solves the MPC (:func:`~mpc_casadi.control.backends.make_backend`);
         robot_radius and safety_distance [m]; fallback_steps: failed solves in a row that
         reuse the previous plan before braking; ``personal_space``: socially-compliant
-        obstacle constraints (Eq. 3.82-3.89) instead of tangents."""
+        obstacle constraints (Eq. 3.82-3.89) instead of tangents; ``turn``: when to turn on
+        the spot towards a reference behind the robot (None: never)."""
         self.structure = structure
         self.settings = settings
         self.backend = backend
         self.fallback_steps = fallback_steps
         self.use_position_constraints = use_position_constraints
+        self.turn = turn
         self.planes = constraints.ConstraintParams(
             n_slots=structure.n_slots, horizon=structure.horizon, tau=settings.tau,
             robot_radius=robot_radius, epsilon=settings.epsilon, margin=safety_distance,
@@ -99,6 +118,12 @@ class Controller:
         """One control step. pose: axle pose (3,); xi0: P (2,); ref: (N+1, 2);
         obstacles: seen obstacles (n, 5) [x, y, vx, vy, r]; segments: walls (m, 2, 2)."""
         st, n = self.settings, self.structure.horizon
+        turn_ref, blocked = None, state.turn_blocked
+        if self.turn is not None:
+            error = heading_error(pose, ref, self.turn)
+            blocked = blocked and error is not None and abs(error) > self.turn.start
+            if not blocked and is_turning(error, state.turning, self.turn):
+                turn_ref = turn_window(pose, error, n, st.tau, st.epsilon, self.turn)
         shifted = np.vstack([state.plan[1:], state.plan[-1:]])
         theta = predict_headings(pose[2], shifted, st.tau, st.epsilon)
         predicted = np.vstack([xi0, xi0 + st.tau * np.cumsum(shifted, axis=0)])
@@ -107,22 +132,45 @@ class Controller:
         planes = constraints.assemble(self.planes, predicted, obstacles, segments)
         data = StepData(np.asarray(xi0, float), np.asarray(ref, float), theta, state.u_last,
                         planes.h, planes.l, planes.dl)
-        result = self.backend.solve(st, data)
-
-        if result.success and self._valid(result, data):
-            u, plan, outcome, failures = result.u[0], result.u, Outcome.SOLVED, 0
+        braking = brake_inputs(state.u_last, st.du_max, n)
+        result, outcome, turning = None, Outcome.SOLVED, False
+        if turn_ref is not None:
+            turned = self.backend.solve(st, replace(data, ref=turn_ref))
+            # Turning yields to safety: when a margin stops it (no turn in the first move,
+            # or a slack in use), track the reference itself, which leads round the
+            # obstacle, and turn no more until the heading error has come down.
+            turning = (self._accepted(turned, data)
+                       and not np.any(turned.slack > SLACK_ACTIVE)
+                       and turns(turned.u[0], pose[2], st.epsilon, error, self.turn))
+            result, blocked = (turned, False) if turning else (None, True)
+        if result is None:
+            result = self.backend.solve(st, data)
+        if not self._accepted(result, data):
+            # No answer: P is inside a contact line, or cannot stay out of one. The
+            # recovery problem moves those lines to where braking takes P (the least the
+            # robot can do), so it has an answer no worse than braking, and its margins
+            # still push P away (constraints.within_reach).
+            recovery = constraints.within_reach(
+                planes, np.vstack([xi0, xi0 + st.tau * np.cumsum(braking, axis=0)]))
+            if recovery is not planes:
+                data = replace(data, l=recovery.l)
+                result, outcome, planes = self.backend.solve(st, data), Outcome.RECOVERY, recovery
+        if self._accepted(result, data):
+            u, plan, failures = result.u[0], result.u, 0
         elif state.failures < self.fallback_steps:
             u, plan, outcome = shifted[0], shifted, Outcome.FALLBACK
             failures = state.failures + 1
         else:
-            brake = state.u_last - np.clip(state.u_last, -st.du_max, st.du_max)
-            u, plan, outcome = brake, np.tile(brake, (n, 1)), Outcome.BRAKE
+            u, plan, outcome = braking[0], braking, Outcome.BRAKE
             failures = state.failures + 1
         u = self._limit(u, state.u_last, pose[2])
         wheels = np.array(point_to_wheels(u[0], u[1], pose[2], st.epsilon, st.wheel_radius,
                                           st.wheel_distance))
-        out = StepOutput(u, wheels, outcome, result, planes, predicted)
-        return out, ControllerState(plan, u, failures)
+        out = StepOutput(u, wheels, outcome, result, planes, predicted, turning)
+        return out, ControllerState(plan, u, failures, turning, blocked)
+
+    def _accepted(self, r: StepResult, data: StepData) -> bool:
+        return r.success and self._valid(r, data)
 
     def _valid(self, r: StepResult, data: StepData) -> bool:
         """Check a solver's answer against the enabled constraints it was asked to meet."""
@@ -135,6 +183,9 @@ class Controller:
             a = wheel_matrix(data.theta, st.epsilon, st.wheel_radius, st.wheel_distance)
             w = np.einsum("nij,nj->ni", a, r.u)
             if np.any(w > st.omega_max + tol) or np.any(w < st.omega_min - tol):
+                return False
+            forward = np.cos(data.theta) * r.u[:, 0] + np.sin(data.theta) * r.u[:, 1]
+            if np.any(forward < -st.v_reverse - CHECK_TOL):
                 return False
         if s.quadratic_velocity and np.any(np.linalg.norm(r.u, axis=1) > st.v_max * (1 + 1e-5)):
             return False
@@ -150,23 +201,39 @@ class Controller:
         return bool(np.all(r.slack >= -CHECK_TOL) and np.all(r.slack <= 1 + CHECK_TOL))
 
     def _limit(self, u: np.ndarray, u_last: np.ndarray, theta: float) -> np.ndarray:
-        """The point closest to u that meets both the wheel limits at heading theta and the
-        acceleration box around u_last; if no point meets both (the heading changed under
-        a fast u_last), u is scaled towards zero into the wheel limits alone (hardware first;
-        the wheel set is symmetric about zero, so scaling never leaves it)."""
+        """The point closest to u that meets the wheel limits and the reverse-speed limit at
+        heading theta and the acceleration box around u_last; if no point meets them all
+        (the heading changed under a fast u_last), u is scaled towards zero into the wheel
+        limits alone (hardware first; the wheel set is symmetric about zero, so scaling
+        never leaves it, nor the reverse limit)."""
         st = self.settings
         u = np.where(np.isfinite(u), u, u_last)
         a = wheel_matrix(theta, st.epsilon, st.wheel_radius, st.wheel_distance)
         eye = np.eye(2)
-        rows = np.vstack([a, -a, eye, -eye])
+        backward = -np.array([[np.cos(theta), np.sin(theta)]])
+        rows = np.vstack([a, -a, backward, eye, -eye])
         rhs = np.concatenate([np.full(2, st.omega_max), np.full(2, -st.omega_min),
-                              u_last + st.du_max, st.du_max - u_last])
+                              [st.v_reverse], u_last + st.du_max, st.du_max - u_last])
         closest = project_onto_polygon(u, rows, rhs)
         if closest is not None:
             return closest
+        excess = float(backward[0] @ u) - st.v_reverse
+        if excess > 0:  # reverse no faster than allowed; scaling below keeps it so
+            u = u + excess * backward[0]
         worst = float(np.max(np.abs(a @ u)))
         bound = min(st.omega_max, -st.omega_min)
         return u * (bound / worst) if worst > bound else u
+
+
+def brake_inputs(u_last: np.ndarray, du_max: float, horizon: int) -> np.ndarray:
+    """Inputs (N, 2) [m/s] that brake from ``u_last`` to a stop, each component changing by
+    at most ``du_max`` per step: what the acceleration constraints allow at the least."""
+    out = np.empty((horizon, 2))
+    u = np.asarray(u_last, dtype=float)
+    for i in range(horizon):
+        u = u - np.clip(u, -du_max, du_max)
+        out[i] = u
+    return out
 
 
 def project_onto_polygon(point: np.ndarray, rows: np.ndarray, rhs: np.ndarray,

@@ -79,3 +79,17 @@ def wheel_matrix_symbolic(theta, epsilon, wheel_radius, wheel_distance):
     (a11, a12), (a21, a22) = wheel_matrix_entries(ca.cos(theta), ca.sin(theta), epsilon,
                                                   wheel_radius, wheel_distance)
     return ca.vertcat(ca.horzcat(a11, a12), ca.horzcat(a21, a22))
+
+
+def linear_velocity_rows(P: dict, i: int, big=ca.inf):
+    """The linear velocity family at stage i as ``(A, lo, hi)`` with lo <= A u(k+i) <= hi:
+    both wheel speeds within their bounds (Eq. 3.55-3.58), and the axle's forward speed
+    v = cos(theta) vPx + sin(theta) vPy (Eq. 3.50) at least -v_reverse; theta = theta(k+i)
+    predicted. ``big`` stands in for "no upper bound" where a solver wants a number."""
+    theta = P["theta"][i]
+    a = ca.vertcat(wheel_matrix_symbolic(theta, P["epsilon"], P["wheel_radius"],
+                                         P["wheel_distance"]),
+                   ca.horzcat(ca.cos(theta), ca.sin(theta)))
+    lo = ca.vertcat(P["omega_min"], P["omega_min"], -P["v_reverse"])
+    hi = ca.vertcat(P["omega_max"], P["omega_max"], big)
+    return a, lo, hi

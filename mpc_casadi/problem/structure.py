@@ -89,6 +89,9 @@ class MpcSettings:
     """Largest change of each component of u between consecutive steps [m/s]."""
     v_max: float = 0.55
     """Bound of ||u|| for the quadratic velocity constraints [m/s]."""
+    v_reverse: float = 0.55
+    """Largest backward speed of the axle centre [m/s] (linear velocity constraints); at
+    -v_min or above it adds nothing to the wheel-speed bounds."""
     feedforward: float = 1.0
     """Share of the reference's own velocity in the input cost, r ||u - f u_ref||^2:
     1 tracks a moving reference without lag, 0 is Eq. 3.29 as printed."""

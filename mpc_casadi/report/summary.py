@@ -13,8 +13,11 @@ Every number is computed from the run's log, so anyone can recompute it from
 * ``tracking_rmse``: RMS of |P - xi_ref(t)| against the original timed reference
   (``track`` mode), or of P's distance to the polyline through start and goals (``goals``).
 * ``slack_max``: largest slack of an accepted solution.
-* ``solver_failures``: steps whose solution was not accepted; ``fallbacks``: steps that
-  used the previous plan; ``brakes``: steps that braked.
+* ``solver_failures``: steps whose MPC answer was not accepted; of those, ``recoveries``:
+  steps that used the recovery problem's answer (docs/algorithm.md, "Recovery");
+  ``fallbacks``: steps that used the previous plan; ``brakes``: steps that braked.
+* ``turn_steps``: steps that turned on the spot towards a reference behind the robot.
+* ``reverse_distance``: distance the axle centre travelled backwards [m].
 """
 
 from __future__ import annotations
@@ -52,6 +55,13 @@ def tracking_errors(result: RunResult) -> np.ndarray:
         return poly.distance_to_path(log["p"])
     path = TimedPath.from_points(sc.reference.waypoints, sc.reference.speed)
     return np.linalg.norm(log["p"] - path.at(log["t"]), axis=1)
+
+
+def reverse_distance(pose: np.ndarray) -> float:
+    """Distance the axle centre travelled backwards over an axle-pose log (steps, 3) [m]."""
+    step = np.diff(pose[:, :2], axis=0)
+    along = step[:, 0] * np.cos(pose[:-1, 2]) + step[:, 1] * np.sin(pose[:-1, 2])
+    return float(-along[along < 0].sum())
 
 
 def summarize(result: RunResult) -> dict:
@@ -103,6 +113,9 @@ def summarize(result: RunResult) -> dict:
         "solver_failures": int(np.sum(outcome != Outcome.SOLVED)),
         "fallbacks": int(np.sum(outcome == Outcome.FALLBACK)),
         "brakes": int(np.sum(outcome == Outcome.BRAKE)),
+        "recoveries": int(np.sum(outcome == Outcome.RECOVERY)),
+        "turn_steps": int(np.sum(log["turning"])) if steps else 0,
+        "reverse_distance": reverse_distance(log["pose"]) if steps > 1 else 0.0,
         "loop_time_ms": {
             "median": stat(np.median, loop_ms),
             "p99": stat(lambda x: np.percentile(x, 99), loop_ms),

@@ -45,6 +45,7 @@ def settings(scenario: Scenario) -> MpcSettings:
         omega_max=robot.v_max / robot.wheel_radius,
         du_max=robot.a_max * c.tau,
         v_max=robot.v_max,
+        v_reverse=robot.reverse_speed,
         feedforward=1.0 if c.feedforward else 0.0,
     )
 

@@ -61,6 +61,8 @@ class RunLog:
     predicted: list = field(default_factory=list)
     solver_success: list = field(default_factory=list)
     outcome: list = field(default_factory=list)
+    turning: list = field(default_factory=list)
+    relaxed: list = field(default_factory=list)
     loop_time: list = field(default_factory=list)
     goal_index: list = field(default_factory=list)
     anchor: dict[str, list] = field(default_factory=dict)
@@ -85,11 +87,13 @@ class RunLog:
         self.plane_l.append(out.planes.l)
         self.plane_dl.append(out.planes.dl)
         self.plane_source.append(out.planes.source)
-        solved = out.outcome == Outcome.SOLVED
+        solved = out.outcome in (Outcome.SOLVED, Outcome.RECOVERY)  # an MPC answer
         self.slack.append(out.result.slack if solved else np.zeros_like(out.result.slack))
         self.predicted.append(out.result.xi if solved else out.predicted)
         self.solver_success.append(out.result.success)
         self.outcome.append(int(out.outcome))
+        self.turning.append(out.turning)
+        self.relaxed.append(out.planes.relaxed)
         self.loop_time.append(loop_time)
         self.goal_index.append(goal_index)
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..problem.parameters import parameter_size, unpack_symbolic, wheel_matrix_symbolic
+from ..problem.parameters import linear_velocity_rows, parameter_size, unpack_symbolic
 from ..problem.structure import MpcStructure
 from . import registry
 
@@ -72,13 +72,12 @@ class CondensedProblem:
 
         rows, lba, uba = [], [], []
         if s.linear_velocity:
-            blocks = [wheel_matrix_symbolic(P["theta"][i], P["epsilon"], P["wheel_radius"],
-                                            P["wheel_distance"]) for i in range(n)]
-            wheel = ca.diagcat(*blocks)
-            rows.append(ca.horzcat(ca.mtimes(wheel, L), ca.MX(2 * n, m)))
+            speed = [linear_velocity_rows(P, i) for i in range(n)]
+            wheel = ca.diagcat(*[a for a, _, _ in speed])
+            rows.append(ca.horzcat(ca.mtimes(wheel, L), ca.MX(wheel.size1(), m)))
             offset = ca.mtimes(wheel, c_u)
-            lba.append(P["omega_min"] - offset)
-            uba.append(P["omega_max"] - offset)
+            lba.append(ca.vertcat(*[lo for _, lo, _ in speed]) - offset)
+            uba.append(ca.vertcat(*[hi for _, _, hi in speed]) - offset)
         if m:
             # Row (j, i) is h_j(i) . xi(k+i) - dl_j(i) s_j <= l_j(i) - dl_j(i), i = 1..N.
             hm = ca.vertcat(*[ca.diagcat(*[P["h"][j][i].T for i in range(1, n + 1)])

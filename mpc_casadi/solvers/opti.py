@@ -16,11 +16,11 @@ import numpy as np
 
 from ..problem import velocity
 from ..problem.parameters import (
+    linear_velocity_rows,
     pack_parameters,
     parameter_size,
     u_ref_symbolic,
     unpack_symbolic,
-    wheel_matrix_symbolic,
 )
 from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
 from . import registry
@@ -67,10 +67,9 @@ class OptiMpc:
         for i in range(n):
             opti.subject_to(X[:, i + 1] == X[:, i] + P["tau"] * U[:, i])
             if structure.linear_velocity:
-                a = wheel_matrix_symbolic(
-                    P["theta"][i], P["epsilon"], P["wheel_radius"], P["wheel_distance"]
-                )
-                opti.subject_to(opti.bounded(P["omega_min"], a @ U[:, i], P["omega_max"]))
+                a, lo, hi = linear_velocity_rows(P, i)
+                opti.subject_to(opti.bounded(lo[:2], a[:2, :] @ U[:, i], hi[:2]))
+                opti.subject_to(a[2, :] @ U[:, i] >= lo[2])
             if structure.quadratic_velocity and conic:  # a second-order cone (Eq. 3.45)
                 opti.subject_to(ca.norm_2(U[:, i]) <= P["v_max"])
             elif structure.quadratic_velocity:  # Eq. 3.48, smooth for NLP solvers

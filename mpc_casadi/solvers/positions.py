@@ -22,10 +22,10 @@ from __future__ import annotations
 import casadi as ca
 
 from ..problem.parameters import (
+    linear_velocity_rows,
     parameter_size,
     u_ref_symbolic,
     unpack_symbolic,
-    wheel_matrix_symbolic,
 )
 from ..problem.structure import MpcStructure
 from . import registry
@@ -98,9 +98,8 @@ class PositionsProblem:
                 shift.extend(range(start + nxt * width, start + (nxt + 1) * width))
 
         if structure.linear_velocity:
-            family([wheel_matrix_symbolic(P["theta"][i], P["epsilon"], P["wheel_radius"],
-                                          P["wheel_distance"]) @ u[i] for i in range(n)],
-                   ca.repmat(P["omega_min"], 2, 1), ca.repmat(P["omega_max"], 2, 1))
+            speed = [linear_velocity_rows(P, i, BIG) for i in range(n)]
+            family([a @ u[i] for i, (a, _, _) in enumerate(speed)], speed[0][1], speed[0][2])
         if structure.acceleration_constraints:
             family([u[i] - (P["u_last"] if i == 0 else u[i - 1]) for i in range(n)],
                    ca.repmat(-P["du_max"], 2, 1), ca.repmat(P["du_max"], 2, 1))

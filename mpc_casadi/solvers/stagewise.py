@@ -34,10 +34,10 @@ import casadi as ca
 import numpy as np
 
 from ..problem.parameters import (
+    linear_velocity_rows,
     parameter_size,
     u_ref_symbolic,
     unpack_symbolic,
-    wheel_matrix_symbolic,
 )
 from ..problem.structure import MpcStructure
 from . import registry
@@ -63,7 +63,7 @@ def stage_dims(structure: MpcStructure) -> StageDims:
     n, m = structure.horizon, structure.n_slots
     carry = structure.acceleration_constraints
     nx = 2 + (2 if carry else 0) + m
-    per_stage = (2 if structure.linear_velocity else 0) + (2 if carry else 0)
+    per_stage = (3 if structure.linear_velocity else 0) + (2 if carry else 0)
     ng = tuple([per_stage] + [per_stage + m] * (n - 1) + [m])
     return StageDims(n, nx, 2, ng, carry)
 
@@ -138,9 +138,8 @@ class StagewiseProblem:
         s = self.structure
         n, m = s.horizon, s.n_slots
         if k < n and s.linear_velocity:
-            a = wheel_matrix_symbolic(P["theta"][k], P["epsilon"], P["wheel_radius"],
-                                      P["wheel_distance"])
-            b.con(a @ u, ca.repmat(P["omega_min"], 2, 1), ca.repmat(P["omega_max"], 2, 1))
+            a, lo, hi = linear_velocity_rows(P, k)
+            b.con(a @ u, lo, hi)
         if k < n and s.acceleration_constraints:
             b.con(u - last, ca.repmat(-P["du_max"], 2, 1), ca.repmat(P["du_max"], 2, 1))
         if k >= 1:
