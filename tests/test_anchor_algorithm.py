@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 
 from mpc_casadi.anchor import AnchorKind, AnchorParams, modify_trajectory, shift, window
 from mpc_casadi.anchor.collision import CONTACT_TOL
+from mpc_casadi.anchor.effective import effective_obstacles
 
 TAU, SPEED = 0.2, 0.36
 NO_MAP = np.zeros((0, 2, 2))
@@ -84,6 +85,8 @@ def test_avoidance_trajectory_is_outside_E_when_the_obstacle_is_there(obs):
 @given(crossing())
 def test_anchor_point_lies_on_the_back_line(obs):
     ref = straight_reference()
+    # the thesis's case: crossing fast enough to be passed behind (not as standing)
+    assume(np.array_equal(effective_obstacles(obs, ref, ref[0], params().crossing_speed), obs))
     res = modify_trajectory(ref, ref[0], obs, NO_MAP, params())
     v = obs[0, 2:4] / np.linalg.norm(obs[0, 2:4])
     p_b = obs[0, :2] - d_s(obs)[0] * v
@@ -119,14 +122,19 @@ def test_larger_safety_distance_never_closer(obs, m1, extra):
     assert c_large >= c_small - 1e-9
 
 
-@pytest.mark.parametrize("velocity", [(0.0, 0.0), (1e-12, 0.0), (1e-3, -1e-3), (0.0, -0.06)])
-def test_slow_obstacles_give_a_defined_result(velocity):
+@pytest.mark.parametrize("velocity", [(0.0, 0.0), (1e-12, 0.0), (1e-3, -1e-3), (0.0, -0.06),
+                                      (0.15, 0.0), (0.05, 0.1)])
+def test_standing_slow_and_same_direction_obstacles_are_passed(velocity):
+    """Standing, slow and same-direction people are passed as standing ones (anchor/
+    effective.py): T_new goes round their disc, and rejoins the reference beyond it."""
     ref = straight_reference()
     obs = np.array([[3.0, 0.1, *velocity, 0.3]])
     res = modify_trajectory(ref, ref[0], obs, NO_MAP, params())
     assert np.all(np.isfinite(res.t_new)) and np.all(np.isfinite(res.t_ref))
-    if np.hypot(*velocity) < 0.05:  # left to the position constraints (MIN_OBSTACLE_SPEED)
-        assert res.avoided == () and np.array_equal(res.t_new, ref)
+    assert res.avoided == (0,)
+    clearance = np.linalg.norm(res.t_new - obs[0, :2], axis=1).min()
+    assert clearance >= d_s(obs)[0] - 1e-6
+    assert np.allclose(res.t_new[-1], ref[-1])
 
 
 @pytest.mark.parametrize("offset", [(0.0, 0.0), (0.3, 0.0), (-0.5, 0.2), (0.0, 1e-14)])

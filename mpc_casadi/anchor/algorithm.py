@@ -25,7 +25,6 @@ import numpy as np
 from ..base.geometry import norm, polyline_samples, segment_segment_distance
 from .anchor_point import AnchorKind, LocalFrame, get_anchor_point, get_avoidance_trajectory
 from .collision import (
-    MIN_OBSTACLE_SPEED,
     CorridorPoints,
     ObstacleFrame,
     Partitions,
@@ -33,6 +32,7 @@ from .collision import (
     partitions,
     required_velocity,
 )
+from .effective import effective_obstacles
 
 
 class StopReason(enum.Enum):
@@ -65,8 +65,10 @@ class AnchorParams:
     margin_after: float = 0.0
     """A reference reaching a point less than this after E has left it still counts as a
     collision (the robot ahead of its reference) [s]."""
-    min_obstacle_speed: float = MIN_OBSTACLE_SPEED
-    """Slower obstacles are left to the position constraints and the map [m/s]."""
+    crossing_speed: float = 0.2
+    """Obstacles crossing the reference slower than this (and not coming head-on faster)
+    are passed as standing ones (:mod:`.effective`) [m/s]; every thesis pedestrian
+    crosses at 0.49 m/s or more."""
     max_avoidances: int = 16
     """At most this many obstacles are avoided per step (Algorithm 2 allows n_obs): bounds
     the time of a step in a crowd, where the method is not meant to be used anyway."""
@@ -78,7 +80,7 @@ class AnchorParams:
         if self.max_avoidances < 1:
             raise ValueError("AnchorParams.max_avoidances must be at least 1")
         for name in ("safety_distance", "point_offset", "margin_before",
-                     "margin_after", "min_obstacle_speed"):
+                     "margin_after", "crossing_speed"):
             if not np.isfinite(getattr(self, name)) or getattr(self, name) < 0:
                 raise ValueError(f"AnchorParams.{name} must be a non-negative number")
 
@@ -263,11 +265,13 @@ def modify_trajectory(t_ref: np.ndarray, robot_position: np.ndarray, obstacles: 
     """One control step of Algorithm 2; see the module docstring.
 
     t_ref: (M, 2) sampled at tau from the current step; robot_position: (2,) the tracked
-    point; obstacles: (n, 5) [x, y, vx, vy, radius] (rows with non-finite numbers and
-    obstacles slower than ``params.min_obstacle_speed`` are ignored); segments: (m, 2, 2).
+    point; obstacles: (n, 5) [x, y, vx, vy, radius] (rows with non-finite numbers are
+    ignored; standing, slow and same-direction ones are passed, :mod:`.effective`);
+    segments: (m, 2, 2).
     """
     t_ref, robot, obstacles, segments = _validated(t_ref, robot_position, obstacles, segments)
-    frame = ObstacleFrame.from_array(obstacles, params.extra_radius, params.min_obstacle_speed)
+    obstacles = effective_obstacles(obstacles, t_ref, robot, params.crossing_speed)
+    frame = ObstacleFrame.from_array(obstacles, params.extra_radius, min_speed=0.0)
     work = _Working(t_ref.copy(), np.arange(len(t_ref)), [(0, robot)],
                     CorridorPoints.of(t_ref, frame))
     avoidances: list[Avoidance] = []

@@ -1,0 +1,63 @@
+"""The obstacles as the anchor-point method sees them: people who stand, stop, walk slowly
+or walk the same way as the robot become obstacles to pass, not to follow.
+
+Algorithm 2 always passes *behind* an obstacle (thesis 4.2): right for a person crossing
+the reference, wrong for one who stands on it (the corridor of Eq. 4.19 needs a direction
+of motion; the thesis ignores such people, and the robot walked into them), crosses it
+slowly (passing behind means waiting until they have crossed), or walks ahead along it
+(passing behind means trailing them forever). Each obstacle whose velocity across the
+reference is below ``crossing_speed`` and which is not coming head-on faster than that
+is handed to Algorithm 2 as standing still, facing the robot along the reference: its
+corridor is then its own disc, and "behind" it is the far side along the reference, so
+the avoidance escapes sideways, passes and merges beyond it, like a head-on one. The
+generator runs every step on fresh positions, so a slow walker's detour moves with them.
+Obstacles crossing faster, and head-on ones, keep their velocity (the thesis's cases).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Speed given to an obstacle handed over as standing [m/s]: it sets the direction of its
+#: frame; over any horizon it does not move.
+STANDING_SPEED = 1e-9
+
+
+def reference_directions(t_ref: np.ndarray, points: np.ndarray, fallback: np.ndarray
+                         ) -> np.ndarray:
+    """Unit direction (n, 2) of the reference at its sample nearest each point (n, 2);
+    ``fallback`` (n, 2) where the reference does not move there (its end, a goal)."""
+    t_ref = np.asarray(t_ref, dtype=float)
+    out = np.asarray(fallback, dtype=float).copy()
+    if len(t_ref) < 2 or len(points) == 0:
+        return out
+    legs = np.diff(t_ref, axis=0)
+    length = np.hypot(legs[:, 0], legs[:, 1])
+    moving = np.flatnonzero(length > 1e-9)
+    if len(moving) == 0:
+        return out
+    # the nearest sample that starts a leg of non-zero length
+    d = np.linalg.norm(t_ref[moving][None, :, :] - np.asarray(points)[:, None, :], axis=2)
+    leg = moving[np.argmin(d, axis=1)]
+    return legs[leg] / length[leg][:, None]
+
+
+def effective_obstacles(obstacles: np.ndarray, t_ref: np.ndarray, robot: np.ndarray,
+                        crossing_speed: float) -> np.ndarray:
+    """Rows [x, y, vx, vy, r] (n, 5), with standing, slow and same-direction obstacles
+    handed over as standing, facing the robot along the reference (module docstring)."""
+    obs = np.array(obstacles, dtype=float).reshape(-1, 5)
+    if len(obs) == 0:
+        return obs
+    towards = np.asarray(robot, dtype=float) - obs[:, :2]
+    norm = np.hypot(towards[:, 0], towards[:, 1])
+    fallback = -towards / np.where(norm > 1e-9, norm, 1.0)[:, None]
+    fallback[norm <= 1e-9] = (1.0, 0.0)
+    along = reference_directions(t_ref, obs[:, :2], fallback)
+    v = obs[:, 2:4]
+    v_along = np.einsum("ij,ij->i", v, along)
+    v_across = np.hypot(*(v - v_along[:, None] * along).T)
+    standing = (v_across < crossing_speed) & (v_along > -crossing_speed)
+    standing &= np.isfinite(obs).all(axis=1)
+    obs[standing, 2:4] = -STANDING_SPEED * along[standing]
+    return obs
