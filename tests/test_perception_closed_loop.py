@@ -112,7 +112,8 @@ def test_laser_settings_are_validated():
     sc = scenario_from_dict(good)
     assert sc.sensor.mode == "laser" and sc.avoidance.passing_side == "right"
     for section, key, value, message in [
-        ("sensor", "resolution_deg", 0.0, "sensor.resolution_deg: Input should be greater than 0"),
+        ("sensor", "resolution_deg", 0.0,
+         "sensor.resolution_deg: Input should be greater than or equal to 0.01"),
         ("sensor", "dropout", 1.0, "sensor.dropout: Input should be less than 1"),
         ("sensor", "mode", "sonar", "sensor.mode: Input should be 'ground_truth' or 'laser'"),
         ("avoidance", "passing_side", "middle", "avoidance.passing_side: Input should be"),

@@ -9,6 +9,8 @@ tau^2 s^2 - q tau^2 s - q r = 0 (docs/algorithm.md shows the value for the defau
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
@@ -36,7 +38,11 @@ def lyapunov_residual(s: np.ndarray, q: float, r: float, tau: float) -> float:
 
 
 def terminal_scalar(spec: float | str, q: float, r: float, tau: float) -> float:
-    """The scalar s of S = s I from a scenario's ``S`` (a number, or ``riccati``)."""
+    """The scalar s of S = s I from a scenario's ``S`` (a number, or ``riccati``).
+
+    ``riccati`` is the positive root of tau^2 s^2 - q tau^2 s - q r = 0, written without
+    cancellation: the general solver (:func:`riccati_terminal_weight`) loses digits once
+    r / (q tau^2) passes about 1e9, and fails outright near 1e20."""
     if spec == "riccati":
-        return float(riccati_terminal_weight(q, r, tau)[0, 0])
+        return q / 2 + math.sqrt(q * q / 4 + q * r / tau**2)
     return float(spec)

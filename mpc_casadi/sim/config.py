@@ -4,30 +4,66 @@ One YAML file describes one run (README, "Scenarios"). Every setting is a docume
 unknown keys, wrong types, non-finite numbers and out-of-range values are rejected by
 :func:`load_scenario` with a single line naming the file, the key and what was expected.
 Defaults are the thesis's (Chapter 5) unless the field says otherwise.
+
+Types are strict: ``"20"`` is no integer, ``true`` no number and ``1`` no boolean (an
+integer is a number, and a list is a tuple). Ranges keep every run finite and well posed;
+each bound says why on its field. The file itself is read by ``sim/scenario_file.py``
+(size, encoding, YAML nesting, aliases, duplicate keys).
 """
 
 from __future__ import annotations
 
+import json
 import math
+import re
 from dataclasses import field
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import yaml
-from pydantic import ConfigDict, Field, ValidationError
+from pydantic import AfterValidator, ConfigDict, Field, TypeAdapter, ValidationError
 from pydantic.dataclasses import dataclass
 
-from ..base.errors import UserError
+from ..base.errors import short_path
 from ..control.backends import BackendKind
 from ..problem.structure import Layout, MpcStructure, VelocityConstraints
 from ..solvers.registry import Solver, UnsupportedSolverError, check_structure
+from . import scenario_file
+from .scenario_file import ScenarioError
 
 _STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
 Positive = Annotated[float, Field(gt=0)]
 NonNegative = Annotated[float, Field(ge=0)]
-Point = tuple[float, float]
+#: A coordinate [m], within 1e6 m of the origin: far beyond any building, and squared
+#: distances and half-plane offsets stay finite and precise to well under a millimetre.
+Coordinate = Annotated[float, Field(ge=-1e6, le=1e6)]
+Point = tuple[Coordinate, Coordinate]
 Segment = tuple[Point, Point]
+#: A velocity component [m/s], within 100 m/s: no pedestrian or wheelchair is faster.
+SignedSpeed = Annotated[float, Field(ge=-100, le=100)]
+#: A cost weight, within [1e-9, 1e12]: the QP's Hessian stays positive definite and its
+#: condition number within what the solvers resolve in double precision.
+Weight = Annotated[float, Field(ge=1e-9, le=1e12)]
+#: A size of the robot or of an obstacle [m], within 100 m: none is larger.
+Size = Annotated[float, Field(gt=0, le=100)]
+
+#: Longest run [controller steps]: the log of every step is kept in memory.
+MAX_STEPS = 100_000
+#: Most samples of the reference for the anchor-point generator, which samples the whole
+#: reference every tau (``sim/adapters.py``, ``anchor_loop``).
+MAX_REFERENCE_SAMPLES = 200_000
+_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9._-]{0,99}")
+
+
+def _file_name(name: str) -> str:
+    if not _NAME.fullmatch(name):
+        raise ValueError("expected a file name: letters, digits, '.', '_', '-', not starting "
+                         "with '.' or '-', at most 100 characters")
+    return name
+
+
+#: A scenario's name, used as a file name (the default run folder) and never a path.
+Name = Annotated[str, AfterValidator(_file_name)]
 
 PositionConstraints = Literal["none", "plain", "social"]
 SensorMode = Literal["ground_truth", "laser"]
@@ -35,30 +71,37 @@ PassingSide = Literal["left", "right"]
 ReferenceMode = Literal["track", "goals"]
 
 
-class ScenarioError(UserError):
-    """Bad input in a scenario file; ``str(err)`` is the one line shown to the user."""
-
-
 @dataclass(config=_STRICT)
 class RobotConfig:
     """The differential-drive wheelchair (thesis 3.3, 5.4)."""
 
-    start: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    """Initial axle-centre pose [x m, y m, theta rad]."""
-    radius: Positive = 0.4
+    start: tuple[Coordinate, Coordinate, Annotated[float, Field(ge=-1e3, le=1e3)]] = (
+        0.0, 0.0, 0.0)
+    """Initial axle-centre pose [x m, y m, theta rad]; |theta| <= 1000 rad, beyond which
+    its sine and cosine lose digits."""
+    radius: Size = 0.4
     """Radius of the circle enclosing the robot [m] (not given in the thesis; chosen)."""
-    wheel_radius: Positive = 0.36
-    """Driving-wheel radius R [m] (thesis 5.4)."""
-    wheel_distance: Positive = 0.65
-    """Distance d between the driving wheels [m] (thesis 5.4)."""
-    epsilon: Positive = 0.2
-    """Distance of the feedback-linearised point P ahead of the axle [m] (chosen)."""
-    v_max: Positive = 0.55
-    """Largest wheel rim speed [m/s]; wheel-speed bound is v_max / wheel_radius (Eq. 5.8)."""
-    v_min: Annotated[float, Field(lt=0)] = -0.55
-    """Smallest (most negative) wheel rim speed [m/s] (Eq. 5.9)."""
-    a_max: Positive = 0.5
-    """Largest change per second of each component of P's velocity [m/s^2] (chosen)."""
+    wheel_radius: Annotated[float, Field(ge=0.01, le=10)] = 0.36
+    """Driving-wheel radius R [m] (thesis 5.4); at least 1 cm, as the wheel-speed bound
+    v_max / R and the wheel speeds of the log divide by it."""
+    wheel_distance: Annotated[float, Field(ge=0.01, le=100)] = 0.65
+    """Distance d between the driving wheels [m] (thesis 5.4); at least 1 cm, as the
+    turn rate R (w_r - w_l) / d divides by it."""
+    epsilon: Annotated[float, Field(ge=1e-3, le=10)] = 0.2
+    """Distance of the feedback-linearised point P ahead of the axle [m] (chosen); at
+    least 1 mm, as the linearisation divides by it."""
+    v_max: Annotated[float, Field(gt=0, le=100)] = 0.55
+    """Largest wheel rim speed [m/s]; wheel-speed bound is v_max / wheel_radius (Eq. 5.8).
+    At most 100 m/s: no wheelchair is faster, and the QP's bounds stay well scaled."""
+    v_min: Annotated[float, Field(ge=-100, lt=0)] = -0.55
+    """Smallest (most negative) wheel rim speed [m/s] (Eq. 5.9), at least -100 m/s."""
+    a_max: Annotated[float, Field(gt=0, le=1e3)] = 0.5
+    """Largest change per second of each component of P's velocity [m/s^2] (chosen); at
+    most 1000 m/s^2 (100 g)."""
+    reverse_speed: Positive = 0.15
+    """Largest backward speed of the axle centre [m/s]: reversing only a little, and only
+    slowly (chosen: a quarter of v_max, as wheelchair controllers limit reverse far below
+    forward). At -v_min or above, reversing is bounded by the wheel speeds alone."""
 
 
 @dataclass(config=_STRICT)
@@ -67,16 +110,18 @@ class ControllerConfig:
 
     horizon: Annotated[int, Field(ge=1, le=200)] = 20
     """Prediction horizon N [steps]."""
-    tau: Positive = 0.2
-    """Controller sampling time [s]."""
-    Q: Positive = 1.0
-    """Tracking weight q, Q = q*I (Eq. 5.11)."""
-    R: Positive = 5.0
-    """Input weight r, R = r*I (Eq. 5.11)."""
-    S: Positive | Literal["riccati"] = 9.67
-    """Terminal weight s, S = s*I, or ``riccati`` to solve Eq. 3.13 for it."""
-    slack_weight: Positive = 1e9
-    """Slack penalty s_p (Eq. 5.12)."""
+    tau: Annotated[float, Field(ge=1e-3, le=10)] = 0.2
+    """Controller sampling time [s], within [1 ms, 10 s]: the QP's input matrix is
+    tau I, and the Riccati weight grows as 1 / tau^2."""
+    Q: Weight = 1.0
+    """Tracking weight q, Q = q*I (Eq. 5.11), within [1e-9, 1e12] (``Weight``)."""
+    R: Weight = 5.0
+    """Input weight r, R = r*I (Eq. 5.11), within [1e-9, 1e12] (``Weight``)."""
+    S: Weight | Literal["riccati"] = 9.67
+    """Terminal weight s, S = s*I, or ``riccati`` to solve Eq. 3.13 for it; within
+    [1e-9, 1e12] (``Weight``)."""
+    slack_weight: Weight = 1e9
+    """Slack penalty s_p (Eq. 5.12), within [1e-9, 1e12] (``Weight``)."""
     feedforward: bool = True
     """Penalise u - u_ref (u_ref: the reference's own velocity) instead of u (Eq. 3.29):
     no steady lag behind a moving reference. Identical to Eq. 3.29 for a fixed goal."""
@@ -138,9 +183,9 @@ class AvoidanceConfig:
     """``plain``: tangent half-planes to each enlarged obstacle (Eq. 3.68-3.81);
     ``social``: tangent at the relative velocity's contact point with the personal-space
     margin Delta l_sl of Algorithm 1 (Eq. 3.82-3.89); ``none``."""
-    safety_distance: NonNegative = 0.3
+    safety_distance: Annotated[float, Field(ge=0, le=100)] = 0.3
     """Margin beyond contact that the slack may relax (Delta l_sl, Eq. 3.75) [m]; for walls,
-    and for pedestrians unless ``social``."""
+    and for pedestrians unless ``social``. At most 100 m, like every size."""
     passing_side: PassingSide = "left"
     """``social`` only: the side of a pedestrian robots pass on, which gets the narrow
     personal-space limit (thesis: ``left``, d_s = 0.5 m against d_l = 0.8 m)."""
@@ -152,8 +197,10 @@ class ReferenceConfig:
 
     waypoints: Annotated[list[Point], Field(min_length=1)]
     """Path corners [[x, y], ...] [m]; the first is where the reference starts."""
-    speed: Positive = 0.36
-    """Speed along the path [m/s] (``track`` mode)."""
+    speed: Annotated[float, Field(gt=0, le=100)] = 0.36
+    """Speed along the path [m/s] (``track`` mode), at most 100 m/s. With
+    ``avoidance.anchor_points``, path length / (speed * tau) is at most
+    ``MAX_REFERENCE_SAMPLES``: the generator keeps that many samples of the path."""
     mode: ReferenceMode = "track"
     """``track``: a timed trajectory; ``goals``: regulate to each waypoint in turn (5.3)."""
     goal_tolerance: Positive = 0.1
@@ -166,10 +213,12 @@ class ObstacleConfig:
 
     position: Point
     """Initial centre [m]."""
-    velocity: Point = (0.0, 0.0)
-    """Constant velocity [m/s]."""
-    radius: Positive = 0.3
-    """Radius [m]."""
+    velocity: tuple[SignedSpeed, SignedSpeed] = (0.0, 0.0)
+    """Constant velocity [m/s], each component within 100 m/s."""
+    radius: Size = 0.3
+    """Radius [m], at most 100 m."""
+    stop_at: NonNegative | None = None
+    """Time at which the pedestrian stops and stands from then on [s]; None: never."""
 
 
 @dataclass(config=_STRICT)
@@ -183,11 +232,12 @@ class SensorConfig:
     range: Positive = 10.0
     """Obstacles farther than this from the robot centre are not seen; the laser's maximum
     range [m] (thesis 5.6)."""
-    noise_std: NonNegative = 0.0
+    noise_std: Annotated[float, Field(ge=0, le=10)] = 0.0
     """Standard deviation of Gaussian noise [m]: on seen positions (``ground_truth``), on
-    each beam's range (``laser``)."""
-    resolution_deg: Annotated[float, Field(gt=0, le=360)] = 0.33
-    """``laser``: angle between beams [deg] (0.33: a SICK TiM561)."""
+    each beam's range (``laser``); at most 10 m, beyond which nothing is seen at all."""
+    resolution_deg: Annotated[float, Field(ge=0.01, le=360)] = 0.33
+    """``laser``: angle between beams [deg] (0.33: a SICK TiM561); at least 0.01 deg, so a
+    scan has at most 36000 beams (each step casts them all)."""
     dropout: Annotated[float, Field(ge=0, lt=1)] = 0.0
     """``laser``: probability that a beam returns nothing [0-1)."""
     track_max_age: Positive = 3.0
@@ -208,19 +258,22 @@ class SimulationConfig:
 
     substeps: Annotated[int, Field(ge=1, le=1000)] = 10
     """RK4 steps of the plant per controller period."""
-    seed: int = 0
-    """Seed of every random draw in the run (sensor noise)."""
+    seed: Annotated[int, Field(ge=0)] = 0
+    """Seed of every random draw in the run (sensor noise); NumPy takes seeds >= 0."""
 
 
 @dataclass(config=_STRICT)
 class Scenario:
     """One closed-loop run."""
 
-    name: str
-    """Short identifier, used in outputs."""
+    name: Name
+    """Short identifier, used in outputs and as the default run folder's name: a file
+    name of letters, digits, ``.``, ``_`` and ``-`` (not starting with ``.`` or ``-``), at
+    most 100 characters, so the folder is always inside the runs folder."""
     reference: ReferenceConfig
     duration: Positive = 60.0
-    """Simulated time [s]."""
+    """Simulated time [s]: at least one ``controller.tau``, at most ``MAX_STEPS`` of them
+    (the log of every step is kept)."""
     description: str = ""
     """Free text: where the scenario comes from and what is reconstructed."""
     robot: RobotConfig = field(default_factory=RobotConfig)
@@ -232,64 +285,53 @@ class Scenario:
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
 
     def __post_init__(self) -> None:
-        if self.controller.tau * self.controller.horizon > 1e4:
+        if self.avoidance.anchor_points and self.reference.mode == "goals":
+            raise ValueError("avoidance.anchor_points: the anchor-point generator bends a "
+                             "timed reference; expected reference.mode: track, or "
+                             "anchor_points: false with goals")
+        tau = self.controller.tau
+        if tau * self.controller.horizon > 1e4:
             raise ValueError("horizon * tau is unreasonably long")
         for (a, b) in self.map.segments:
             if math.dist(a, b) == 0.0:
-                raise ValueError("a map segment has two equal endpoints")
+                raise ValueError("map.segments: a segment has two equal endpoints")
+        if self.duration < tau:
+            raise ValueError(f"duration: {self.duration:g} s is shorter than one controller "
+                             f"step; expected at least controller.tau = {tau:g} s")
+        if self.duration / tau > MAX_STEPS:
+            raise ValueError(f"duration: {self.duration:g} s is more than {MAX_STEPS} steps "
+                             f"of {tau:g} s; expected a shorter run or a longer tau")
+        ref = self.reference
+        if self.avoidance.anchor_points and ref.mode == "track":
+            length = sum(map(math.dist, ref.waypoints[:-1], ref.waypoints[1:]))
+            if length / (ref.speed * tau) > MAX_REFERENCE_SAMPLES:
+                raise ValueError(
+                    f"reference.speed: {ref.speed:g} m/s takes more than "
+                    f"{MAX_REFERENCE_SAMPLES} steps of {tau:g} s along the {length:g} m "
+                    "reference, which anchor_points samples whole; expected a faster speed")
 
 
-def _is_union_tag(part: object) -> bool:
-    return isinstance(part, str) and ("-" in part or "[" in part)
-
-
-def _format_error(source: str, err: ValidationError) -> str:
-    errors = err.errors()
-    first = errors[0]
-    loc_parts = [p for p in first["loc"] if not _is_union_tag(p)]
-    loc = ".".join(str(p) for p in loc_parts)
-    kind = first["type"]
-    if kind in ("extra_forbidden", "unexpected_keyword_argument"):
-        return f"{source}: {loc}: unknown key"
-    if kind == "missing":
-        if loc_parts and isinstance(loc_parts[-1], int):
-            parent = ".".join(str(p) for p in loc_parts[:-1])
-            return f"{source}: {parent}: too few items"
-        return f"{source}: {loc}: required key is missing"
-    # A union (e.g. S: number or "riccati") reports one error per alternative.
-    same = [e for e in errors if [p for p in e["loc"] if not _is_union_tag(p)] == loc_parts]
-    msg = " or ".join(dict.fromkeys(e["msg"] for e in same))
-    if kind == "value_error":
-        return f"{source}: {loc + ': ' if loc else ''}{msg.removeprefix('Value error, ')}"
-    return f"{source}: {loc + ': ' if loc else ''}{msg} (got {first.get('input')!r})"
-
-
+_ADAPTER = TypeAdapter(Scenario)
 def scenario_from_dict(data: Any, source: str = "<scenario>") -> Scenario:
-    """Validate a parsed YAML document; raise :class:`ScenarioError` with one line."""
+    """Validate a parsed YAML document; raise :class:`ScenarioError` with one line.
+
+    Validation is pydantic's strict mode on the document as JSON, where a mapping is a
+    dataclass and a list a tuple, but no string is a number and no number a boolean."""
+    source = short_path(source)
     if not isinstance(data, dict):
         raise ScenarioError(f"{source}: expected a mapping of keys at the top level")
+    problem = scenario_file.not_plain(data)
+    if problem:
+        raise ScenarioError(f"{source}: {problem}")
     try:
-        return Scenario(**data)
+        return _ADAPTER.validate_json(json.dumps(data), strict=True)
     except ValidationError as err:
-        raise ScenarioError(_format_error(source, err)) from None
-    except TypeError as err:  # e.g. a non-string key
-        raise ScenarioError(f"{source}: {err}") from None
+        raise ScenarioError(scenario_file.describe(source, err)) from None
 
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario YAML file."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise ScenarioError(f"{path}: cannot read file ({err.strerror})") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        mark = getattr(err, "problem_mark", None)
-        line = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ScenarioError(f"{path}: malformed YAML{line}") from None
-    return scenario_from_dict(data, str(path))
+    return scenario_from_dict(scenario_file.read(path), str(path))
 
 
 #: Filled in when a file holds only a ``controller`` (and ``robot``) mapping.
@@ -299,13 +341,7 @@ _CONTROLLER_ONLY = {"name": "controller", "reference": {"waypoints": [[0.0, 0.0]
 def load_scenario_or_controller(path: str | Path) -> Scenario:
     """A scenario file, or a file holding only its ``controller`` (and ``robot``) mapping
     (completed with a one-point reference), validated by the same rules."""
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as err:
-        raise ScenarioError(f"{path}: cannot read file ({err.strerror})") from None
-    except yaml.YAMLError:
-        data = None  # load_scenario below reports where the YAML is malformed
+    data = scenario_file.read(path)
     if isinstance(data, dict) and "reference" not in data and "name" not in data:
-        return scenario_from_dict(_CONTROLLER_ONLY | data, str(path))
-    return load_scenario(path)
+        data = _CONTROLLER_ONLY | data
+    return scenario_from_dict(data, str(path))
