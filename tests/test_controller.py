@@ -107,7 +107,7 @@ def test_failures_fall_back_then_brake_within_the_acceleration_limit():
 def test_the_limit_is_the_closest_admissible_command(theta, ux, uy, wx, wy):
     u_last, wanted = np.array([ux, uy]), np.array([wx, wy])
     st_ = CTRL.settings
-    u = CTRL._limit(wanted, u_last, theta)
+    u, _ = CTRL._limit(wanted, u_last, theta)
     a = wheel_matrix(theta, st_.epsilon, st_.wheel_radius, st_.wheel_distance)
     bound = min(st_.omega_max, -st_.omega_min)
     assert np.all(np.abs(a @ u) <= bound * (1 + 1e-9))  # the wheels always hold

@@ -14,7 +14,7 @@ from conftest import SCENARIOS
 
 from mpc_casadi.report.summary import summarize
 from mpc_casadi.sim.adapters import build_controller
-from mpc_casadi.sim.config import scenario_from_dict
+from mpc_casadi.sim.config import ScenarioError, scenario_from_dict
 from mpc_casadi.sim.loop import run
 
 
@@ -143,3 +143,25 @@ def test_reverse_speed_is_a_robot_setting_that_bounds_the_command(limit):
     forward = np.cos(theta) * result.log["u"][:, 0] + np.sin(theta) * result.log["u"][:, 1]
     assert forward.min() >= -limit - 1e-9
     assert forward.min() <= -0.9 * limit  # and it does reverse, up to the limit
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("stop", [5.0, 8.0, 11.0])
+def test_anchor_points_alone_pass_a_person_who_stops_on_the_path(stop):
+    """A pedestrian crossing at 0.5 m/s stops on the reference at t = ``stop``: the
+    generator used to drop anyone slower than 0.05 m/s, so once they stopped the robot
+    walked into them."""
+    doc = straight([{"position": [5.0, -0.5 * stop], "velocity": [0.0, 0.5],
+                     "stop_at": stop}], True, "none")
+    s = summary(doc)
+    assert s["collisions"] == 0 and s["goal_reached"] and s["min_clearance"] > 0.3
+
+
+def test_anchor_points_in_goals_mode_are_refused_at_load():
+    doc = {"name": "g", "reference": {"mode": "goals", "waypoints": [[1.0, 0.0]]},
+           "avoidance": {"anchor_points": True}}
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict(doc, "g.yaml")
+    assert str(err.value) == (
+        "g.yaml: avoidance.anchor_points: the anchor-point generator bends a timed "
+        "reference; expected reference.mode: track, or anchor_points: false with goals")

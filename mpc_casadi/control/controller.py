@@ -24,7 +24,7 @@ from ..problem import velocity
 from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
 from . import constraints
 from .backends import MpcBackend
-from .turning import TurnParams, heading_error, is_turning, turn_window, turns
+from .turning import DEFAULT_TURN, TurnParams, heading_error, is_turning, turn_window, turns
 
 #: Tolerance on constraint satisfaction when a solver's answer is checked [relative].
 CHECK_TOL = 1e-6
@@ -44,6 +44,9 @@ class Outcome(enum.IntEnum):
     RECOVERY = 3
     """The answer of the recovery problem: the MPC had none, P being inside a contact
     line or unable to stay out of one (:func:`.constraints.within_reach`)."""
+    BLIND = 4
+    """Braking within the acceleration limit: the sensor reports nothing (no data is not
+    an empty scene)."""
 
 
 @dataclass(frozen=True)
@@ -84,6 +87,9 @@ class StepOutput:
     """Predicted positions of P used to place the constraints (N+1, 2)."""
     turning: bool = False
     """The MPC tracked the turn reference of :mod:`.turning` instead of ``ref``."""
+    limit_conflict: bool = False
+    """No command met both the wheel and the acceleration limits (the heading changed
+    under a fast u_last): the wheels were kept, the acceleration limit was not."""
 
 
 class Controller:
@@ -93,7 +99,7 @@ class Controller:
                  backend: MpcBackend, robot_radius: float, safety_distance: float,
                  fallback_steps: int, use_position_constraints: bool,
                  personal_space: PersonalSpace | None = None,
-                 turn: TurnParams | None = TurnParams()):
+                 turn: TurnParams | None = DEFAULT_TURN):
         """``backend`` solves the MPC (:func:`~mpc_casadi.control.backends.make_backend`);
         robot_radius and safety_distance [m]; fallback_steps: failed solves in a row that
         reuse the previous plan before braking; ``personal_space``: socially-compliant
@@ -114,9 +120,13 @@ class Controller:
         return ControllerState.initial(self.structure.horizon)
 
     def step(self, state: ControllerState, pose: np.ndarray, xi0: np.ndarray, ref: np.ndarray,
-             obstacles: np.ndarray, segments: np.ndarray) -> tuple[StepOutput, ControllerState]:
+             obstacles: np.ndarray, segments: np.ndarray, blind: bool = False
+             ) -> tuple[StepOutput, ControllerState]:
         """One control step. pose: axle pose (3,); xi0: P (2,); ref: (N+1, 2);
-        obstacles: seen obstacles (n, 5) [x, y, vx, vy, r]; segments: walls (m, 2, 2)."""
+        obstacles: seen obstacles (n, 5) [x, y, vx, vy, r]; segments: walls (m, 2, 2);
+        ``blind``: the sensor reported nothing this step (the robot brakes)."""
+        if blind:
+            return self._brake(state, pose, xi0, Outcome.BLIND)
         st, n = self.settings, self.structure.horizon
         turn_ref, blocked = None, state.turn_blocked
         if self.turn is not None:
@@ -135,7 +145,7 @@ class Controller:
         braking = brake_inputs(state.u_last, st.du_max, n)
         result, outcome, turning = None, Outcome.SOLVED, False
         if turn_ref is not None:
-            turned = self.backend.solve(st, replace(data, ref=turn_ref))
+            turned = self._solve(replace(data, ref=turn_ref))
             # Turning yields to safety: when a margin stops it (no turn in the first move,
             # or a slack in use), track the reference itself, which leads round the
             # obstacle, and turn no more until the heading error has come down.
@@ -144,7 +154,7 @@ class Controller:
                        and turns(turned.u[0], pose[2], st.epsilon, error, self.turn))
             result, blocked = (turned, False) if turning else (None, True)
         if result is None:
-            result = self.backend.solve(st, data)
+            result = self._solve(data)
         if not self._accepted(result, data):
             # No answer: P is inside a contact line, or cannot stay out of one. The
             # recovery problem moves those lines to where braking takes P (the least the
@@ -154,7 +164,7 @@ class Controller:
                 planes, np.vstack([xi0, xi0 + st.tau * np.cumsum(braking, axis=0)]))
             if recovery is not planes:
                 data = replace(data, l=recovery.l)
-                result, outcome, planes = self.backend.solve(st, data), Outcome.RECOVERY, recovery
+                result, outcome, planes = self._solve(data), Outcome.RECOVERY, recovery
         if self._accepted(result, data):
             u, plan, failures = result.u[0], result.u, 0
         elif state.failures < self.fallback_steps:
@@ -163,11 +173,37 @@ class Controller:
         else:
             u, plan, outcome = braking[0], braking, Outcome.BRAKE
             failures = state.failures + 1
-        u = self._limit(u, state.u_last, pose[2])
-        wheels = np.array(point_to_wheels(u[0], u[1], pose[2], st.epsilon, st.wheel_radius,
-                                          st.wheel_distance))
-        out = StepOutput(u, wheels, outcome, result, planes, predicted, turning)
+        u, conflict = self._limit(u, state.u_last, pose[2])
+        out = StepOutput(u, self._wheels(u, pose[2]), outcome, result, planes, predicted,
+                         turning, conflict)
         return out, ControllerState(plan, u, failures, turning, blocked)
+
+    def _solve(self, data: StepData) -> StepResult:
+        """The backend's answer; whatever it raises is a failed answer, never a crash."""
+        try:
+            return self.backend.solve(self.settings, data)
+        except Exception as err:  # a failing library, a solver's internal error, ...
+            return StepResult.failed(self.structure, f"{type(err).__name__}: {err}")
+
+    def _wheels(self, u: np.ndarray, theta: float) -> np.ndarray:
+        st = self.settings
+        return np.array(point_to_wheels(u[0], u[1], theta, st.epsilon, st.wheel_radius,
+                                        st.wheel_distance))
+
+    def _brake(self, state: ControllerState, pose: np.ndarray, xi0: np.ndarray,
+               outcome: Outcome) -> tuple[StepOutput, ControllerState]:
+        """Brake within the acceleration limit, solving nothing."""
+        st, n, m = self.settings, self.structure.horizon, self.structure.n_slots
+        braking = brake_inputs(state.u_last, st.du_max, n)
+        u, conflict = self._limit(braking[0], state.u_last, pose[2])
+        planes = constraints.HalfPlanes(
+            np.zeros((m, n + 1, 2)), np.ones((m, n + 1)), np.zeros((m, n + 1)),
+            np.full(m, constraints.INACTIVE, dtype=np.int64), np.zeros(m, dtype=bool))
+        predicted = np.vstack([xi0, xi0 + st.tau * np.cumsum(braking, axis=0)])
+        result = StepResult.failed(self.structure, "not solved (blind)")
+        out = StepOutput(u, self._wheels(u, pose[2]), outcome, result, planes, predicted,
+                         False, conflict)
+        return out, ControllerState(braking, u, state.failures, False, state.turn_blocked)
 
     def _accepted(self, r: StepResult, data: StepData) -> bool:
         return r.success and self._valid(r, data)
@@ -200,12 +236,14 @@ class Controller:
                 return False
         return bool(np.all(r.slack >= -CHECK_TOL) and np.all(r.slack <= 1 + CHECK_TOL))
 
-    def _limit(self, u: np.ndarray, u_last: np.ndarray, theta: float) -> np.ndarray:
+    def _limit(self, u: np.ndarray, u_last: np.ndarray, theta: float
+               ) -> tuple[np.ndarray, bool]:
         """The point closest to u that meets the wheel limits and the reverse-speed limit at
         heading theta and the acceleration box around u_last; if no point meets them all
         (the heading changed under a fast u_last), u is scaled towards zero into the wheel
         limits alone (hardware first; the wheel set is symmetric about zero, so scaling
-        never leaves it, nor the reverse limit)."""
+        never leaves it, nor the reverse limit). Returns (command, whether it came to
+        that)."""
         st = self.settings
         u = np.where(np.isfinite(u), u, u_last)
         a = wheel_matrix(theta, st.epsilon, st.wheel_radius, st.wheel_distance)
@@ -216,13 +254,13 @@ class Controller:
                               [st.v_reverse], u_last + st.du_max, st.du_max - u_last])
         closest = project_onto_polygon(u, rows, rhs)
         if closest is not None:
-            return closest
+            return closest, False
         excess = float(backward[0] @ u) - st.v_reverse
         if excess > 0:  # reverse no faster than allowed; scaling below keeps it so
             u = u + excess * backward[0]
         worst = float(np.max(np.abs(a @ u)))
         bound = min(st.omega_max, -st.omega_min)
-        return u * (bound / worst) if worst > bound else u
+        return (u * (bound / worst) if worst > bound else u), True
 
 
 def brake_inputs(u_last: np.ndarray, du_max: float, horizon: int) -> np.ndarray:

@@ -36,6 +36,10 @@ class TurnParams:
     from the axle centre [m]; none (the reference is near) means no turning."""
 
 
+#: The controller's default (frozen, so one instance serves every controller).
+DEFAULT_TURN = TurnParams()
+
+
 def heading_error(pose: np.ndarray, window: np.ndarray, params: TurnParams) -> float | None:
     """Signed angle [rad] from the heading to the first reference point at least
     ``lookahead`` from the axle centre, or None when there is none."""

@@ -17,6 +17,10 @@ Every number is computed from the run's log, so anyone can recompute it from
   steps that used the recovery problem's answer (docs/algorithm.md, "Recovery");
   ``fallbacks``: steps that used the previous plan; ``brakes``: steps that braked.
 * ``turn_steps``: steps that turned on the spot towards a reference behind the robot.
+* ``blind_steps``: steps that braked because the sensor reported nothing;
+  ``limit_conflicts``: steps whose command kept the wheel limits but not the acceleration
+  limit (no command met both); ``faults``: each injected fault with the steps it was
+  active (sim/faults.py).
 * ``reverse_distance``: distance the axle centre travelled backwards [m].
 """
 
@@ -116,6 +120,11 @@ def summarize(result: RunResult) -> dict:
         "recoveries": int(np.sum(outcome == Outcome.RECOVERY)),
         "turn_steps": int(np.sum(log["turning"])) if steps else 0,
         "reverse_distance": reverse_distance(log["pose"]) if steps > 1 else 0.0,
+        "blind_steps": int(np.sum(outcome == Outcome.BLIND)),
+        "limit_conflicts": int(np.sum(log["limit_conflict"])) if steps else 0,
+        "faults": [{"kind": f.kind, "start": f.start, "duration": f.duration,
+                    "steps": int(np.sum(log["faults"][:, i])) if steps else 0}
+                   for i, f in enumerate(result.faults)],
         "loop_time_ms": {
             "median": stat(np.median, loop_ms),
             "p99": stat(lambda x: np.percentile(x, 99), loop_ms),

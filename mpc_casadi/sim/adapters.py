@@ -21,6 +21,7 @@ from ..perception.social import PersonalSpace
 from ..problem.structure import MpcSettings, MpcStructure
 from ..problem.terminal import terminal_scalar
 from .config import Scenario, structure_of
+from .faults import Fault
 from .reference import TimedPath
 
 
@@ -101,3 +102,9 @@ def build_controller(scenario: Scenario, backend: MpcBackend | None = None,
         safety_distance=scenario.avoidance.safety_distance, fallback_steps=c.fallback_steps,
         use_position_constraints=scenario.avoidance.position_constraints != "none",
         personal_space=personal_space(scenario))
+
+
+def faults(scenario: Scenario) -> list[Fault]:
+    """The faults a scenario injects (``faults:``), for :func:`mpc_casadi.sim.loop.run`."""
+    return [Fault(f.kind, f.start, f.duration, tuple(f.offset))
+            for f in scenario.faults]

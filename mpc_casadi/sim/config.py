@@ -28,6 +28,7 @@ from ..control.backends import BackendKind
 from ..problem.structure import Layout, MpcStructure, VelocityConstraints
 from ..solvers.registry import Solver, UnsupportedSolverError, check_structure
 from . import scenario_file
+from .faults import FaultKind
 from .scenario_file import ScenarioError
 
 _STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
@@ -263,6 +264,23 @@ class SimulationConfig:
 
 
 @dataclass(config=_STRICT)
+class FaultConfig:
+    """A fault injected while running (sim/faults.py lists the kinds)."""
+
+    kind: FaultKind
+    """``tracks_nonfinite``, ``tracks_absurd``, ``sensor_silent``, ``localisation_jump``,
+    ``solver_failure``, ``solver_garbage`` or ``library_failure``."""
+    start: NonNegative
+    """When it starts [s]."""
+    duration: Positive
+    """How long it lasts [s]."""
+    offset: tuple[Coordinate, Coordinate, Annotated[float, Field(ge=-10, le=10)]] = (
+        0.5, 0.0, 0.0)
+    """``localisation_jump``: what is added to the pose the controller is given
+    [x m, y m, theta rad]."""
+
+
+@dataclass(config=_STRICT)
 class Scenario:
     """One closed-loop run."""
 
@@ -283,6 +301,8 @@ class Scenario:
     sensor: SensorConfig = field(default_factory=SensorConfig)
     map: MapConfig = field(default_factory=MapConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
+    faults: list[FaultConfig] = field(default_factory=list)
+    """Faults injected while running, each at its own time (sim/faults.py)."""
 
     def __post_init__(self) -> None:
         if self.avoidance.anchor_points and self.reference.mode == "goals":

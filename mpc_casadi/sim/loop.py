@@ -14,8 +14,9 @@ them, so the log is never lost.
 
 from __future__ import annotations
 
+import copy
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,13 +26,18 @@ from ..control.controller import Controller, ControllerState, Outcome, StepOutpu
 from ..perception.tracking import TrackerState
 from . import adapters, sensing
 from .config import Scenario
+from .faults import Fault, Faults, FaultyBackend
 from .reference import TimedPath
 
 
 def obstacle_states(scenario: Scenario, t: float) -> np.ndarray:
     """True obstacle states at time t: (n, 5) [x, y, vx, vy, radius]."""
-    rows = [(*(np.add(o.position, np.multiply(o.velocity, t))), *o.velocity, o.radius)
-            for o in scenario.obstacles]
+    rows = []
+    for o in scenario.obstacles:
+        walked = t if o.stop_at is None else min(t, o.stop_at)
+        velocity = o.velocity if o.stop_at is None or t < o.stop_at else (0.0, 0.0)
+        rows.append((*np.add(o.position, np.multiply(o.velocity, walked)), *velocity,
+                     o.radius))
     return np.array(rows, dtype=float).reshape(-1, 5)
 
 
@@ -62,6 +68,9 @@ class RunLog:
     solver_success: list = field(default_factory=list)
     outcome: list = field(default_factory=list)
     turning: list = field(default_factory=list)
+    limit_conflict: list = field(default_factory=list)
+    faults: list = field(default_factory=list)
+    """Which of the run's faults (:mod:`.faults`) were active, one column each."""
     relaxed: list = field(default_factory=list)
     loop_time: list = field(default_factory=list)
     goal_index: list = field(default_factory=list)
@@ -69,7 +78,7 @@ class RunLog:
     """Anchor-point generator records (``avoidance.anchor_points``), as ``anchor_<key>``."""
 
     def append(self, *, t: float, pose, p, ref, window, out: StepOutput, wheels, true_obs,
-               visible, loop_time: float, goal_index: int) -> None:
+               visible, loop_time: float, goal_index: int, faults: np.ndarray) -> None:
         """Record one step: ``out`` is the controller's, ``wheels`` the saturated speeds the
         plant got, ``ref`` the original reference's point and ``window`` what the MPC
         tracked."""
@@ -93,6 +102,8 @@ class RunLog:
         self.solver_success.append(out.result.success)
         self.outcome.append(int(out.outcome))
         self.turning.append(out.turning)
+        self.limit_conflict.append(out.limit_conflict)
+        self.faults.append(faults)
         self.relaxed.append(out.planes.relaxed)
         self.loop_time.append(loop_time)
         self.goal_index.append(goal_index)
@@ -115,6 +126,8 @@ class RunResult:
     notes: list[str] = field(default_factory=list)
     perception: dict = field(default_factory=dict)
     """``sensor.mode: laser``: perception passes kept for plots (sim/sensing.py)."""
+    faults: tuple[Fault, ...] = ()
+    """The faults injected; the log's ``faults`` columns follow this order."""
 
     @property
     def steps(self) -> int:
@@ -139,9 +152,15 @@ class _Goals:
 
 
 def run(scenario: Scenario, controller: Controller | None = None,
-        progress: Callable[[int, int], None] | None = None) -> RunResult:
-    """Simulate the closed loop for ``scenario.duration`` seconds or until the goal."""
+        progress: Callable[[int, int], None] | None = None,
+        faults: Sequence[Fault] | None = None) -> RunResult:
+    """Simulate the closed loop for ``scenario.duration`` seconds or until the goal;
+    ``faults`` (default: the scenario's) are injected as :mod:`.faults` says."""
     ctrl = controller if controller is not None else adapters.build_controller(scenario)
+    injected = Faults(adapters.faults(scenario) if faults is None else faults)
+    if injected:  # the solver faults act through the backend; the caller's is not changed
+        ctrl = copy.copy(ctrl)
+        ctrl.backend = FaultyBackend(ctrl.backend, injected)
     rob, c, sim = scenario.robot, scenario.controller, scenario.simulation
     rng = np.random.default_rng(sim.seed)
     tau, n = c.tau, c.horizon
@@ -176,6 +195,11 @@ def run(scenario: Scenario, controller: Controller | None = None,
                                                    segments, rob.radius)
             elif scenario.sensor.noise_std > 0 and len(seen):
                 seen[:, :2] += rng.normal(0.0, scenario.sensor.noise_std, (len(seen), 2))
+            # What the controller is given: faults act here (the plant is not touched).
+            injected.now = t
+            seen, walls, blind = injected.sense(t, pose, seen, walls)
+            measured = injected.localise(t, pose)
+            p_measured = point_position(measured, rob.epsilon)
 
             if goal_mode:
                 goal_index = goals.advance(goal_index, p)
@@ -191,8 +215,8 @@ def run(scenario: Scenario, controller: Controller | None = None,
 
             start = time.perf_counter()
             if anchor is not None:  # part of the loop: its time counts in loop_time
-                window, anchor, record = anchor.step(p, seen, seen_index, segments)
-            out, state = ctrl.step(state, pose, p, window, seen, walls)
+                window, anchor, record = anchor.step(p_measured, seen, seen_index, segments)
+            out, state = ctrl.step(state, measured, p_measured, window, seen, walls, blind)
             loop_time = time.perf_counter() - start
 
             # The plant: wheel speeds saturated at the motors, unicycle integrated finely.
@@ -201,7 +225,8 @@ def run(scenario: Scenario, controller: Controller | None = None,
                                           rob.wheel_distance)
             log.append(t=t, pose=pose, p=p, ref=path.at(t) if not goal_mode else window[0],
                        window=window, out=out, wheels=wheels, true_obs=true_obs,
-                       visible=visible, loop_time=loop_time, goal_index=goal_index)
+                       visible=visible, loop_time=loop_time, goal_index=goal_index,
+                       faults=injected.active(t))
             if anchor is not None:
                 _log_anchor(log, record)
             if done:
@@ -212,7 +237,7 @@ def run(scenario: Scenario, controller: Controller | None = None,
     except Exception as err:  # keep the log: the caller writes it with the error
         error = f"{type(err).__name__}: {err}"
     return RunResult(scenario, log.arrays(), time_to_goal is not None, time_to_goal, error,
-                     perception=snapshots)
+                     perception=snapshots, faults=injected.faults)
 
 
 def _log_anchor(log: RunLog, record: dict[str, np.ndarray]) -> None:
