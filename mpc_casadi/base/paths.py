@@ -4,7 +4,7 @@ working directory, the package or the repository."""
 from __future__ import annotations
 
 import os
-import time
+from datetime import datetime
 from pathlib import Path
 
 #: Environment variable naming the cache folder (default: $XDG_CACHE_HOME or ~/.cache).
@@ -31,11 +31,32 @@ def codegen_cache(override: Path | str | None = None) -> Path:
     return cache_root() / "codegen"
 
 
-def default_run_dir(name: str) -> Path:
-    """A new folder for a run of scenario ``name`` under ``<cache root>/runs``."""
-    return cache_root() / "runs" / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
+def new_folder(parent: Path, stem: str) -> Path:
+    """Create and return a new, empty folder ``parent/<stem>-<date>-<time>-<microseconds>``.
+
+    ``mkdir`` either creates a folder or fails, so two processes started in the same
+    microsecond still get different folders (the second adds ``-1``, ``-2``, ...). Raises
+    OSError when ``parent`` cannot be written."""
+    parent.mkdir(parents=True, exist_ok=True)
+    base = f"{stem}-{datetime.now():%Y%m%d-%H%M%S-%f}"
+    for n in range(1000):
+        path = parent / (base if n == 0 else f"{base}-{n}")
+        try:
+            path.mkdir()
+        except FileExistsError:
+            continue
+        return path
+    raise FileExistsError(f"{parent}: no free folder name for {stem}")
 
 
-def default_bench_dir() -> Path:
-    """A new folder for a benchmark under ``<cache root>/bench``."""
-    return cache_root() / "bench" / time.strftime("%Y%m%d-%H%M%S")
+def new_run_dir(name: str) -> Path:
+    """A new folder for a run of scenario ``name`` under ``<cache root>/runs`` (created).
+
+    ``name`` is a plain file name (``sim/config.py`` checks it), so the folder is always
+    inside ``runs``."""
+    return new_folder(cache_root() / "runs", name)
+
+
+def new_bench_dir() -> Path:
+    """A new folder for a benchmark under ``<cache root>/bench`` (created)."""
+    return new_folder(cache_root() / "bench", "bench")

@@ -13,6 +13,7 @@ it names, and duplicate keys (YAML would keep the last one silently). Each refus
 
 from __future__ import annotations
 
+import codecs
 import os
 import re
 import stat
@@ -125,8 +126,8 @@ _Loader.add_implicit_resolver(
 def read_text(path: Path) -> str:
     """The file's text: a regular file of at most :data:`MAX_BYTES`, in UTF-8."""
     where = short_path(path)
-    try:
-        with open(path, "rb") as f:
+    try:  # non-blocking: opening a FIFO for reading would wait for a writer
+        with open(os.open(path, os.O_RDONLY | os.O_NONBLOCK), "rb") as f:
             if not stat.S_ISREG(os.fstat(f.fileno()).st_mode):
                 raise ScenarioError(f"{where}: not a regular file; expected a YAML file")
             data = f.read(MAX_BYTES + 1)
@@ -135,8 +136,10 @@ def read_text(path: Path) -> str:
     if len(data) > MAX_BYTES:
         raise ScenarioError(f"{where}: larger than {MAX_BYTES} bytes; expected a scenario "
                             "of a few kilobytes")
-    if data.startswith((b"\xff\xfe", b"\xfe\xff")):
-        raise ScenarioError(f"{where}: UTF-16 text; expected UTF-8 (save the file as UTF-8)")
+    for boms, name in (((codecs.BOM_UTF32_LE, codecs.BOM_UTF32_BE), "UTF-32"),
+                       ((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE), "UTF-16")):
+        if data.startswith(boms):
+            raise ScenarioError(f"{where}: {name} text; expected UTF-8 (save it as UTF-8)")
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as err:
@@ -223,6 +226,6 @@ def not_plain(data: Any) -> str | None:
         elif isinstance(value, list | tuple):
             stack.extend((item, (*at, i)) for i, item in enumerate(value))
         elif not isinstance(value, _PLAIN):
-            return (f"{where}: a {type(value).__name__} is not a setting; expected a number, "
-                    "string, boolean, list or mapping")
+            return (f"{where}: a value of type {type(value).__name__} is not a setting; "
+                    "expected a number, string, boolean, list or mapping")
     return None
