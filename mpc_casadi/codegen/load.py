@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import _ctypes
 import ctypes
 import json
 import sys
@@ -48,6 +49,7 @@ class CompiledMpc:
             raise LoadError(f"{self.library}: cannot load ({str(err).splitlines()[-1]})") from None
         n, m, n_p = structure.horizon, structure.n_slots, parameter_size(structure)
         if self.function.size1_in(0) != n_p or self.function.size2_out(0) != n:
+            self._unload()
             raise LoadError(f"{self.library}: was built for another structure")
         sizes = [_INT() for _ in range(4)]
         self._lib.mpc_step_work(*[ctypes.byref(s) for s in sizes])
@@ -78,6 +80,13 @@ class CompiledMpc:
         self._mem = self._lib.mpc_step_checkout()
         self._args = (self._arg, self._res, self._iw.ctypes.data, self._w.ctypes.data,
                       self._mem)
+
+    def _unload(self) -> None:
+        """Close the library again: the dynamic loader finds an open library by its file
+        name, so a library rebuilt under the same name would never be opened otherwise."""
+        self.function = None  # casadi closes its handle with the Function
+        lib, self._lib = self._lib, None
+        _ctypes.dlclose(lib._handle)
 
     def pack(self, settings: MpcSettings, data: StepData) -> None:
         """:func:`pack_parameters` into the input buffer, without its per-call checks."""
