@@ -45,7 +45,8 @@ def test_any_obstacles_give_a_limited_command(rows, theta, ux, uy):
     out, new = CTRL.step(state, pose, point_position(pose, 0.2), ref, np.array(rows),
                          np.zeros((0, 2, 2)))
     assert_within_limits(CTRL, out, state.u_last, theta)
-    assert new.failures == (0 if out.outcome == Outcome.SOLVED else state.failures + 1)
+    answered = out.outcome in (Outcome.SOLVED, Outcome.RECOVERY)
+    assert new.failures == (0 if answered else state.failures + 1)
 
 
 @pytest.mark.parametrize(

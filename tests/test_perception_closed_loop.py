@@ -50,9 +50,9 @@ class _Recorder:
     def initial_state(self):
         return self.inner.initial_state()
 
-    def step(self, state, pose, xi0, ref, obstacles, segments):
+    def step(self, state, pose, xi0, ref, obstacles, segments, blind=False):
         self.seen.append((np.array(obstacles), np.array(segments)))
-        return self.inner.step(state, pose, xi0, ref, obstacles, segments)
+        return self.inner.step(state, pose, xi0, ref, obstacles, segments, blind)
 
 
 def test_controller_gets_tracked_objects_and_perceived_lines_not_ground_truth(thesis):

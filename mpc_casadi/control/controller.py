@@ -24,12 +24,16 @@ from ..problem import velocity
 from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
 from . import constraints
 from .backends import MpcBackend
+from .recovery import brake_inputs, clearance, escape_inputs, path_of
 from .turning import DEFAULT_TURN, TurnParams, heading_error, is_turning, turn_window, turns
 
 #: Tolerance on constraint satisfaction when a solver's answer is checked [relative].
 CHECK_TOL = 1e-6
 #: A slack above this means a margin is in use.
 SLACK_ACTIVE = 1e-6
+#: The recovery answer gives way to the escape motion when predicted closer than this
+#: to an obstacle or a wall [m].
+ESCAPE_TOL = 0.05
 
 
 class Outcome(enum.IntEnum):
@@ -157,14 +161,22 @@ class Controller:
             result = self._solve(data)
         if not self._accepted(result, data):
             # No answer: P is inside a contact line, or cannot stay out of one. The
-            # recovery problem moves those lines to where braking takes P (the least the
-            # robot can do), so it has an answer no worse than braking, and its margins
-            # still push P away (constraints.within_reach).
-            recovery = constraints.within_reach(
-                planes, np.vstack([xi0, xi0 + st.tau * np.cumsum(braking, axis=0)]))
+            # recovery problem moves those lines to where the least bad motion takes P
+            # (braking, or driving out of the way: recovery.py), so it has an answer at
+            # least that good, and its margins still push P away.
+            escape = escape_inputs(xi0, state.u_last, theta, obstacles, segments, st,
+                                   self.planes.robot_radius)
+            recovery = constraints.within_reach(planes, path_of(xi0, escape, st.tau))
             if recovery is not planes:
                 data = replace(data, l=recovery.l)
                 result, outcome, planes = self._solve(data), Outcome.RECOVERY, recovery
+            # The half-planes only approximate the discs, and fill few slots: the
+            # recovery answer must not be predicted closer to anyone than the escape.
+            if self._accepted(result, data) and self._clearance(result.xi, obstacles,
+                    segments) < self._clearance(path_of(xi0, escape, st.tau), obstacles,
+                                                segments) - ESCAPE_TOL:
+                result = replace(result, u=escape, xi=path_of(xi0, escape, st.tau))
+                outcome = Outcome.RECOVERY
         if self._accepted(result, data):
             u, plan, failures = result.u[0], result.u, 0
         elif state.failures < self.fallback_steps:
@@ -177,6 +189,11 @@ class Controller:
         out = StepOutput(u, self._wheels(u, pose[2]), outcome, result, planes, predicted,
                          turning, conflict)
         return out, ControllerState(plan, u, failures, turning, blocked)
+
+    def _clearance(self, path: np.ndarray, obstacles: np.ndarray, segments: np.ndarray
+                   ) -> float:
+        return clearance(path, obstacles, segments, self.settings.tau,
+                         self.planes.robot_radius, self.settings.epsilon)
 
     def _solve(self, data: StepData) -> StepResult:
         """The backend's answer; whatever it raises is a failed answer, never a crash."""
@@ -257,21 +274,10 @@ class Controller:
             return closest, False
         excess = float(backward[0] @ u) - st.v_reverse
         if excess > 0:  # reverse no faster than allowed; scaling below keeps it so
-            u = u + excess * backward[0]
+            u = u - excess * backward[0]
         worst = float(np.max(np.abs(a @ u)))
         bound = min(st.omega_max, -st.omega_min)
         return (u * (bound / worst) if worst > bound else u), True
-
-
-def brake_inputs(u_last: np.ndarray, du_max: float, horizon: int) -> np.ndarray:
-    """Inputs (N, 2) [m/s] that brake from ``u_last`` to a stop, each component changing by
-    at most ``du_max`` per step: what the acceleration constraints allow at the least."""
-    out = np.empty((horizon, 2))
-    u = np.asarray(u_last, dtype=float)
-    for i in range(horizon):
-        u = u - np.clip(u, -du_max, du_max)
-        out[i] = u
-    return out
 
 
 def project_onto_polygon(point: np.ndarray, rows: np.ndarray, rhs: np.ndarray,
