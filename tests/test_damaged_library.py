@@ -92,3 +92,14 @@ def test_a_library_of_another_structure_is_rebuilt_and_runs_compiled(built, tmp_
     assert err[0].endswith("rebuilding it")
     assert err[1].startswith("mpc-casadi: compiled the daqp solver for N=4")
     assert not any("in-process" in line for line in err)
+
+
+@pytest.mark.parametrize("record", [b"[]", b"null", b"[" * 100_000, b"\xff\xfe"])
+def test_a_damaged_record_beside_the_library_is_rebuilt(built, tmp_path, capsys, record):
+    """mpc_step.json that is no mapping, nested past the JSON parser's depth, or not
+    UTF-8: an AttributeError or RecursionError traceback before."""
+    cache, n4, _ = _cache(built, tmp_path)
+    n4.with_name("mpc_step.json").write_bytes(record)
+    err = _run_n4(built, tmp_path, cache, capsys)
+    assert len(err) == 2 and err[0].startswith(f"mpc-casadi: {n4}: ") and "rebuilding" in err[0]
+    assert err[1].startswith("mpc-casadi: compiled the daqp solver for N=4")

@@ -126,12 +126,12 @@ def verify(structure: MpcStructure, library: Path) -> None:
         expected = (checksum_path(library).read_text().split() or [""])[0]
         actual = file_checksum(library)
         meta = json.loads((library.parent / META).read_text())
-    except (OSError, ValueError) as err:
+    except (OSError, ValueError, RecursionError) as err:  # RecursionError: nested JSON
         why = getattr(err, "strerror", None) or "unreadable"
         raise LoadError(f"{library}: cannot load (checksum or {META}: {why})") from None
     if actual != expected:
         raise LoadError(f"{library}: cannot load (checksum mismatch: damaged or replaced)")
-    if meta.get("structure") != asdict(structure):
+    if not isinstance(meta, dict) or meta.get("structure") != asdict(structure):
         raise LoadError(f"{library}: was built for another structure ({META})")
 
 
