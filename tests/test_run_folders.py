@@ -123,3 +123,12 @@ def test_summary_json_never_holds_inf(tmp_path):
     path = tmp_path / "summary.json"
     output.write_summary({"a": float("inf"), "b": [1.0, float("nan")], "c": {"d": 2}}, path)
     assert json.loads(path.read_text()) == {"a": None, "b": [1.0, None], "c": {"d": 2}}
+
+
+def test_out_naming_a_link_writes_into_the_folder_it_names(tmp_path, cache, capsys):
+    (tmp_path / "real").mkdir()
+    (tmp_path / "link").symlink_to(tmp_path / "real")
+    assert cli.main(["run", str(_scenario(tmp_path)), "--out", str(tmp_path / "link"),
+                     "--no-plots"]) == 0
+    assert (tmp_path / "link").is_symlink()
+    assert {p.name for p in (tmp_path / "real").iterdir()} == {"log.npz", "summary.json"}

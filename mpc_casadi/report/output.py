@@ -63,10 +63,10 @@ def check_target(path: Path, what: str = "--out", kind: str = "run") -> Path:
     """``path`` as an absolute folder that a new output may take, without writing anything:
     missing (its first existing parent writable), or an older output of ``kind`` (``run``
     or ``codegen``). Raises :class:`UserError` with one line."""
-    path = Path(os.path.abspath(path))
+    path = Path(os.path.realpath(path))  # a link: the folder it names is the output
     where = f"{what} {short_path(path)}"
     try:
-        if path.exists() or path.is_symlink():
+        if path.exists():
             if not path.is_dir():
                 raise UserError(f"{where}: exists and is not a folder")
             why = _replaceable(path, kind)
