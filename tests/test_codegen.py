@@ -26,6 +26,7 @@ from test_stagewise import (
 from mpc_casadi.codegen import BuildError, LoadError, build, cached_solver, generate, load
 from mpc_casadi.codegen.driver import parse_summary, write_inputs
 from mpc_casadi.codegen.generate import LIBRARY
+from mpc_casadi.control import backends
 from mpc_casadi.control.backends import make_backend
 from mpc_casadi.problem.parameters import pack_parameters
 from mpc_casadi.problem.structure import MpcStructure
@@ -247,3 +248,15 @@ def test_weights_without_a_positive_definite_hessian_fail_cleanly(compiled):
     same = lowlevel(N, M, "daqp", None).solve(SETTINGS, data)
     assert got.success
     np.testing.assert_allclose(got.u[0], same.u[0], atol=1e-6, rtol=0)
+
+
+def test_an_os_error_while_building_falls_back_in_process(tmp_path, monkeypatch):
+    def full_disk(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(backends, "cached_solver", full_disk)
+    said: list[str] = []
+    backend = make_backend(STRUCTURE, "compiled", tmp_path, said.append)
+    assert isinstance(backend, OptiMpc)
+    assert said == ["compiled backend unavailable: building the compiled solver failed (No "
+                    "space left on device); running in-process"]

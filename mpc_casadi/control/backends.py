@@ -50,5 +50,7 @@ def make_backend(structure: MpcStructure, kind: BackendKind = "compiled",
             return cached_solver(structure, cache_dir, notify)
         except (UserError, LoadError) as err:  # BuildError, an untested casadi, ...
             reason = str(err)
+        except OSError as err:  # the disk filled up, the cache folder was replaced, ...
+            reason = f"building the compiled solver failed ({err.strerror or err})"
     notify(f"compiled backend unavailable: {reason}; running in-process")
     return in_process(structure)

@@ -99,10 +99,11 @@ class RobotConfig:
     a_max: Annotated[float, Field(gt=0, le=1e3)] = 0.5
     """Largest change per second of each component of P's velocity [m/s^2] (chosen); at
     most 1000 m/s^2 (100 g)."""
-    reverse_speed: Positive = 0.15
+    reverse_speed: Size = 0.15
     """Largest backward speed of the axle centre [m/s]: reversing only a little, and only
     slowly (chosen: a quarter of v_max, as wheelchair controllers limit reverse far below
-    forward). At -v_min or above, reversing is bounded by the wheel speeds alone."""
+    forward). At -v_min or above, reversing is bounded by the wheel speeds alone; at most
+    100 m/s, like every speed."""
 
 
 @dataclass(config=_STRICT)
