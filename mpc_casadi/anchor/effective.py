@@ -49,7 +49,8 @@ def effective_obstacles(obstacles: np.ndarray, t_ref: np.ndarray, robot: np.ndar
     obs = np.array(obstacles, dtype=float).reshape(-1, 5)
     if len(obs) == 0:
         return obs
-    towards = np.asarray(robot, dtype=float) - obs[:, :2]
+    finite = np.isfinite(obs).all(axis=1)
+    towards = np.where(finite[:, None], np.asarray(robot, dtype=float) - obs[:, :2], 0.0)
     norm = np.hypot(towards[:, 0], towards[:, 1])
     fallback = -towards / np.where(norm > 1e-9, norm, 1.0)[:, None]
     fallback[norm <= 1e-9] = (1.0, 0.0)
@@ -57,7 +58,6 @@ def effective_obstacles(obstacles: np.ndarray, t_ref: np.ndarray, robot: np.ndar
     v = obs[:, 2:4]
     v_along = np.einsum("ij,ij->i", v, along)
     v_across = np.hypot(*(v - v_along[:, None] * along).T)
-    standing = (v_across < crossing_speed) & (v_along > -crossing_speed)
-    standing &= np.isfinite(obs).all(axis=1)
+    standing = (v_across < crossing_speed) & (v_along > -crossing_speed) & finite
     obs[standing, 2:4] = -STANDING_SPEED * along[standing]
     return obs
