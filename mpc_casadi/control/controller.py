@@ -146,7 +146,6 @@ class Controller:
         planes = constraints.assemble(self.planes, predicted, obstacles, segments)
         data = StepData(np.asarray(xi0, float), np.asarray(ref, float), theta, state.u_last,
                         planes.h, planes.l, planes.dl)
-        braking = brake_inputs(state.u_last, st.du_max, n)
         result, outcome, turning = None, Outcome.SOLVED, False
         if turn_ref is not None:
             turned = self._solve(replace(data, ref=turn_ref))
@@ -166,25 +165,25 @@ class Controller:
             # least that good, and its margins still push P away.
             escape = escape_inputs(xi0, state.u_last, theta, obstacles, segments, st,
                                    self.planes.robot_radius)
-            recovery = constraints.within_reach(planes, path_of(xi0, escape, st.tau))
+            escape_path = path_of(xi0, escape, st.tau)
+            recovery = constraints.within_reach(planes, escape_path)
             if recovery is not planes:
                 data = replace(data, l=recovery.l)
                 result, outcome, planes = self._solve(data), Outcome.RECOVERY, recovery
             # The half-planes only approximate the discs, and fill few slots: the
             # recovery answer must not be predicted closer to anyone than the escape.
-            if self._accepted(result, data) and self._clearance(result.xi, obstacles,
-                    segments) < self._clearance(path_of(xi0, escape, st.tau), obstacles,
-                                                segments) - ESCAPE_TOL:
-                result = replace(result, u=escape, xi=path_of(xi0, escape, st.tau))
-                outcome = Outcome.RECOVERY
+            if self._accepted(result, data) and (
+                    self._clearance(result.xi, obstacles, segments)
+                    < self._clearance(escape_path, obstacles, segments) - ESCAPE_TOL):
+                result, outcome = replace(result, u=escape, xi=escape_path), Outcome.RECOVERY
         if self._accepted(result, data):
             u, plan, failures = result.u[0], result.u, 0
         elif state.failures < self.fallback_steps:
             u, plan, outcome = shifted[0], shifted, Outcome.FALLBACK
             failures = state.failures + 1
         else:
-            u, plan, outcome = braking[0], braking, Outcome.BRAKE
-            failures = state.failures + 1
+            plan = brake_inputs(state.u_last, st.du_max, n)
+            u, outcome, failures = plan[0], Outcome.BRAKE, state.failures + 1
         u, conflict = self._limit(u, state.u_last, pose[2])
         out = StepOutput(u, self._wheels(u, pose[2]), outcome, result, planes, predicted,
                          turning, conflict)
