@@ -156,9 +156,11 @@ class Controller:
                        and not np.any(turned.slack > SLACK_ACTIVE)
                        and turns(turned.u[0], pose[2], st.epsilon, error, self.turn))
             result, blocked = (turned, False) if turning else (None, True)
+        accepted = turning
         if result is None:
             result = self._solve(data)
-        if not self._accepted(result, data):
+            accepted = self._accepted(result, data)
+        if not accepted:
             # No answer: P is inside a contact line, or cannot stay out of one. The
             # recovery problem moves those lines to where the least bad motion takes P
             # (braking, or driving out of the way: recovery.py), so it has an answer at
@@ -170,13 +172,14 @@ class Controller:
             if recovery is not planes:
                 data = replace(data, l=recovery.l)
                 result, outcome, planes = self._solve(data), Outcome.RECOVERY, recovery
+                accepted = self._accepted(result, data)
             # The half-planes only approximate the discs, and fill few slots: the
-            # recovery answer must not be predicted closer to anyone than the escape.
-            if self._accepted(result, data) and (
-                    self._clearance(result.xi, obstacles, segments)
-                    < self._clearance(escape_path, obstacles, segments) - ESCAPE_TOL):
-                result, outcome = replace(result, u=escape, xi=escape_path), Outcome.RECOVERY
-        if self._accepted(result, data):
+            # recovery answer must not be predicted closer to anyone than the escape
+            # (which keeps every limit by construction, recovery.py).
+            if accepted and (self._clearance(result.xi, obstacles, segments)
+                             < self._clearance(escape_path, obstacles, segments) - ESCAPE_TOL):
+                result = replace(result, u=escape, xi=escape_path)
+        if accepted:
             u, plan, failures = result.u[0], result.u, 0
         elif state.failures < self.fallback_steps:
             u, plan, outcome = shifted[0], shifted, Outcome.FALLBACK
@@ -284,23 +287,26 @@ def project_onto_polygon(point: np.ndarray, rows: np.ndarray, rhs: np.ndarray,
     """Euclidean projection of a 2-D point onto {x : rows @ x <= rhs}, or None if empty.
 
     In 2-D the projection is the point itself, the foot on one edge line, or a vertex
-    (two lines meeting): every candidate is tried and the closest feasible one kept.
+    (two lines meeting): every candidate is tried at once and the closest feasible one
+    kept (vectorised: this runs every control step).
     """
     scale = np.linalg.norm(rows, axis=1)
     rows, rhs = rows / scale[:, None], rhs / scale
-
-    def feasible(x):
-        return np.all(rows @ x <= rhs + tol * (1 + np.abs(rhs)))
-
-    if feasible(point):
+    bound = rhs + tol * (1 + np.abs(rhs))
+    if np.all(rows @ point <= bound):
         return point
-    candidates = [point - (rows[i] @ point - rhs[i]) * rows[i] for i in range(len(rows))]
-    for i in range(len(rows)):
-        for j in range(i + 1, len(rows)):
-            m = rows[[i, j]]
-            if abs(np.linalg.det(m)) > 1e-12:
-                candidates.append(np.linalg.solve(m, rhs[[i, j]]))
-    ok = [c for c in candidates if feasible(c)]
-    if not ok:
+    feet = point - (rows @ point - rhs)[:, None] * rows
+    i, j = np.triu_indices(len(rows), 1)
+    a, b, c, d = rows[i, 0], rows[i, 1], rows[j, 0], rows[j, 1]
+    det = a * d - b * c
+    ok = np.abs(det) > 1e-12
+    safe = np.where(ok, det, 1.0)
+    # Cramer's rule for each pair of lines that meet
+    vertices = np.column_stack([(rhs[i] * d - b * rhs[j]) / safe,
+                                (a * rhs[j] - rhs[i] * c) / safe])[ok]
+    candidates = np.vstack([feet, vertices])
+    feasible = np.all(candidates @ rows.T <= bound, axis=1)
+    if not feasible.any():
         return None
-    return min(ok, key=lambda c: float(np.sum((c - point) ** 2)))
+    candidates = candidates[feasible]
+    return candidates[np.argmin(np.sum((candidates - point) ** 2, axis=1))]
