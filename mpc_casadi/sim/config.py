@@ -29,6 +29,7 @@ from ..problem.structure import Layout, MpcStructure, VelocityConstraints
 from ..solvers.registry import Solver, UnsupportedSolverError, check_structure
 from . import scenario_file
 from .faults import FaultKind
+from .pedestrian_config import ObstacleConfig, PedestriansConfig, check_pedestrians
 from .scenario_file import ScenarioError
 
 _STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
@@ -210,20 +211,6 @@ class ReferenceConfig:
 
 
 @dataclass(config=_STRICT)
-class ObstacleConfig:
-    """A pedestrian moving at constant velocity."""
-
-    position: Point
-    """Initial centre [m]."""
-    velocity: tuple[SignedSpeed, SignedSpeed] = (0.0, 0.0)
-    """Constant velocity [m/s], each component within 100 m/s."""
-    radius: Size = 0.3
-    """Radius [m], at most 100 m."""
-    stop_at: NonNegative | None = None
-    """Time at which the pedestrian stops and stands from then on [s]; None: never."""
-
-
-@dataclass(config=_STRICT)
 class SensorConfig:
     """What the robot perceives of the obstacles."""
 
@@ -299,6 +286,9 @@ class Scenario:
     controller: ControllerConfig = field(default_factory=ControllerConfig)
     avoidance: AvoidanceConfig = field(default_factory=AvoidanceConfig)
     obstacles: list[ObstacleConfig] = field(default_factory=list)
+    """The pedestrians (``sim/pedestrian_config.py``)."""
+    pedestrians: PedestriansConfig = field(default_factory=PedestriansConfig)
+    """How the pedestrians move: the model, whether they see the robot (docs/pedestrians.md)."""
     sensor: SensorConfig = field(default_factory=SensorConfig)
     map: MapConfig = field(default_factory=MapConfig)
     simulation: SimulationConfig = field(default_factory=SimulationConfig)
@@ -316,6 +306,7 @@ class Scenario:
         for (a, b) in self.map.segments:
             if math.dist(a, b) == 0.0:
                 raise ValueError("map.segments: a segment has two equal endpoints")
+        check_pedestrians(self.pedestrians, self.obstacles)
         if self.duration < tau:
             raise ValueError(f"duration: {self.duration:g} s is shorter than one controller "
                              f"step; expected at least controller.tau = {tau:g} s")

@@ -3,7 +3,8 @@
 A run is a function of its scenario (and the scenario's seed): :func:`run` builds the
 controller, then steps
 
-1. pedestrians move at constant velocity; the sensor sees those within range;
+1. the pedestrians move (each by its model, ``sim/pedestrians/``); the sensor sees those
+   within range;
 2. the reference window is taken (timed path, or the current goal);
 3. the controller computes a command (timed: this is the loop time);
 4. the plant saturates the wheel speeds and integrates the unicycle with RK4.
@@ -15,6 +16,7 @@ them, so the log is never lost.
 from __future__ import annotations
 
 import copy
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -27,18 +29,15 @@ from ..perception.tracking import TrackerState
 from . import adapters, sensing
 from .config import Scenario
 from .faults import Fault, Faults, FaultyBackend
+from .pedestrians.constant_velocity import states_at
+from .pedestrians.crowd import Crowd, walkers_of
 from .reference import TimedPath
 
 
 def obstacle_states(scenario: Scenario, t: float) -> np.ndarray:
-    """True obstacle states at time t: (n, 5) [x, y, vx, vy, radius]."""
-    rows = []
-    for o in scenario.obstacles:
-        walked = t if o.stop_at is None else min(t, o.stop_at)
-        velocity = o.velocity if o.stop_at is None or t < o.stop_at else (0.0, 0.0)
-        rows.append((*np.add(o.position, np.multiply(o.velocity, walked)), *velocity,
-                     o.radius))
-    return np.array(rows, dtype=float).reshape(-1, 5)
+    """True obstacle states at time t if every pedestrian walked at constant velocity:
+    (n, 5) [x, y, vx, vy, radius] (``sim/pedestrians/constant_velocity.py``)."""
+    return states_at(walkers_of(scenario), t)
 
 
 def segments_array(scenario: Scenario) -> np.ndarray:
@@ -178,12 +177,13 @@ def run(scenario: Scenario, controller: Controller | None = None,
     perception = adapters.perception_params(scenario)  # None: ground truth
     tracker = TrackerState.empty()  # run state of the laser's tracker
     snapshots: dict = {}
+    crowd = Crowd(scenario)
+    true_obs = crowd.reset()  # the pedestrians' states at t (n, 5)
 
     try:
         for k in range(steps):
             t = k * tau
             p = point_position(pose, rob.epsilon)
-            true_obs = obstacle_states(scenario, t)
             visible = np.linalg.norm(true_obs[:, :2] - pose[:2], axis=1) <= scenario.sensor.range
             seen, seen_index, walls = true_obs[visible].copy(), np.flatnonzero(visible), segments
             if perception is not None:  # laser: tracked objects and perceived lines
@@ -231,6 +231,10 @@ def run(scenario: Scenario, controller: Controller | None = None,
                 _log_anchor(log, record)
             if done:
                 break
+            # The pedestrians walk on while the robot moves (its velocity over the step).
+            heading = (math.cos(pose[2]), math.sin(pose[2]))
+            true_obs = crowd.step(tau, np.array([*pose[:2], v * heading[0], v * heading[1],
+                                                 rob.radius]))
             pose = rk4_unicycle(pose, v, omega, tau, sim.substeps)
             if progress is not None:
                 progress(k + 1, steps)

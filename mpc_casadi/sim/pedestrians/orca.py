@@ -1,0 +1,91 @@
+"""ORCA: optimal reciprocal collision avoidance (van den Berg, Guy, Lin, Manocha,
+"Reciprocal n-body collision avoidance", 2011), through RVO2's Python binding
+(``pyrvo2-danieldugas``, module ``rvo2``; the optional ``crowds`` extra).
+
+Each pedestrian is an agent whose preferred velocity points at its goal at its preferred
+speed (``model.preferred_velocity``); ORCA picks the velocity nearest to it that stays
+collision-free for ``time_horizon`` seconds. Walls are RVO obstacles (one two-vertex
+obstacle per segment). A visible robot is one more agent, put where the robot is at every
+substep with the robot's velocity, so the pedestrians take it into account (and
+assume, as ORCA does, that it shares the avoiding). A standing pedestrian has a top speed
+of zero. Groups walk at their slowest member's speed towards their own goals.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..pedestrian_config import OrcaConfig
+from .model import Walkers, preferred_velocity, substeps
+
+#: The robot agent's top speed [m/s]: its velocity is set, never limited by RVO2.
+_ROBOT_MAX_SPEED = 100.0
+
+
+class Orca:
+    """The :class:`~.model.PedestrianModel` of ORCA."""
+
+    def __init__(self, settings: OrcaConfig, robot_visible: bool, max_step: float) -> None:
+        import rvo2  # the optional 'crowds' extra: imported only when ORCA is asked for
+
+        self._rvo2 = rvo2
+        self.settings, self.robot_visible, self.max_step = settings, robot_visible, max_step
+        self.walkers: Walkers | None = None
+        self.sim = None
+        self.t = 0.0
+        self.k = 0
+
+    def reset(self, walkers: Walkers) -> np.ndarray:
+        s = self.settings
+        # The time step is set again by each step(); 0.1 s is a placeholder.
+        self.sim = self._rvo2.PyRVOSimulator(0.1, s.neighbor_dist, s.max_neighbors,
+                                             s.time_horizon, s.time_horizon_obst, 0.3,
+                                             s.max_speed)
+        self.walkers, self.k, self.t = walkers, 0, 0.0
+        walking = np.linalg.norm(walkers.velocity, axis=1)
+        self._top = np.maximum(np.maximum(s.max_speed, walkers.speed), walking)
+        for i in range(len(walkers)):
+            self.sim.addAgent(tuple(walkers.position[i]), s.neighbor_dist, s.max_neighbors,
+                              s.time_horizon, s.time_horizon_obst, float(walkers.radius[i]),
+                              float(self._top[i]), tuple(walkers.velocity[i]))
+        if self.robot_visible:
+            self._robot = self.sim.addAgent(
+                (1e6, 1e6), s.neighbor_dist, s.max_neighbors, s.time_horizon,
+                s.time_horizon_obst, float(walkers.robot_radius), _ROBOT_MAX_SPEED, (0.0, 0.0))
+        for a, b in walkers.walls:
+            self.sim.addObstacle([tuple(a), tuple(b)])
+        if len(walkers.walls):
+            self.sim.processObstacles()
+        return self._states()
+
+    def step(self, dt: float, robot: np.ndarray) -> np.ndarray:
+        n = substeps(dt, self.max_step)
+        h = dt / n
+        self.sim.setTimeStep(h)
+        w = self.walkers
+        for j in range(n):
+            t = self.k * dt + j * h
+            standing = w.standing(t)
+            position = self._positions()
+            wanted = preferred_velocity(w, position, t, h)
+            for i in range(len(w)):
+                self.sim.setAgentMaxSpeed(i, 0.0 if standing[i] else float(self._top[i]))
+                self.sim.setAgentPrefVelocity(i, tuple(wanted[i]))
+            if self.robot_visible:  # where the robot is now, and how it moves
+                at = robot[:2] + robot[2:4] * (j * h)
+                self.sim.setAgentPosition(self._robot, tuple(at))
+                self.sim.setAgentVelocity(self._robot, tuple(robot[2:4]))
+                self.sim.setAgentPrefVelocity(self._robot, tuple(robot[2:4]))
+            self.sim.doStep()
+        self.k += 1
+        return self._states()
+
+    def _positions(self) -> np.ndarray:
+        return np.array([self.sim.getAgentPosition(i) for i in range(len(self.walkers))],
+                        dtype=float).reshape(-1, 2)
+
+    def _states(self) -> np.ndarray:
+        n = len(self.walkers)
+        velocity = np.array([self.sim.getAgentVelocity(i) for i in range(n)],
+                            dtype=float).reshape(-1, 2)
+        return np.column_stack([self._positions(), velocity, self.walkers.radius])
