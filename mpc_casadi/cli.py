@@ -18,6 +18,7 @@ from tqdm import tqdm
 from .base.errors import LINE, UserError, one_line, short_path
 from .base.paths import new_bench_dir, new_run_dir
 from .bench import BENCHMARKS
+from .campaign import command as campaign_command
 from .codegen import build, generate
 from .codegen.generate import DRIVER, FUNCTION, LIBRARY
 from .report.output import check_target, prepare_dir, publish_run, staged
@@ -58,6 +59,10 @@ def _parser() -> argparse.ArgumentParser:
     cg.add_argument("config", help="scenario YAML, or a YAML with only a 'controller' mapping")
     cg.add_argument("--out", required=True, help="folder to write to (an older one there is "
                                                  "replaced)")
+
+    campaign = sub.add_parser("campaign", help="run a campaign of generated episodes on "
+                                               "Dask, report on one, or write one episode")
+    campaign_command.add_arguments(campaign)
 
     bench = sub.add_parser("bench", help="run a benchmark")
     bench.add_argument("kind", help="benchmark kind: " + (", ".join(BENCHMARKS) or "none yet"))
@@ -221,7 +226,8 @@ def _fail(message: str, status: int) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    command = {"run": cmd_run, "bench": cmd_bench, "codegen": cmd_codegen}[args.command]
+    command = {"run": cmd_run, "bench": cmd_bench, "codegen": cmd_codegen,
+               "campaign": lambda a: campaign_command.command(a, _path)}[args.command]
     try:
         return command(args)
     except UserError as err:

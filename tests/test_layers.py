@@ -22,6 +22,7 @@ LATE_IMPORTS = {
     ("bench/horizon.py", ".peers"),  # the optional 'peers' extra
     ("sim/pedestrians/orca.py", "rvo2"),  # the optional 'crowds' extra
     ("sim/pedestrians/social_force.py", "pysocialforce"),  # the optional 'crowds' extra
+    ("campaign/command.py", ".runner"),  # Dask: the optional 'crowds' extra
 }
 
 

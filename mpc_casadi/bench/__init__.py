@@ -8,6 +8,7 @@ Each kind is a module with ``main(out_dir: Path, quick: bool = False) -> None`` 
 BENCHMARKS: dict[str, str] = {
     "accuracy": "mpc_casadi.bench.accuracy",
     "avoidance": "mpc_casadi.bench.avoidance",
+    "campaign": "mpc_casadi.bench.campaign",
     "horizon": "mpc_casadi.bench.horizon",
     "perception": "mpc_casadi.bench.perception",
     "sensing": "mpc_casadi.bench.sensing",

@@ -112,6 +112,13 @@ class CompiledMpc:
         ok = flag == 0 and bool(np.all(np.isfinite(u)) and np.all(np.isfinite(xi)))
         return StepResult(u, xi, slack, ok, "solved" if flag == 0 else f"solver failed ({flag})")
 
+    def reset(self) -> None:
+        """Forget the hot start: the next step starts cold, as on a fresh load (an episode
+        of a campaign must not depend on the one solved before it)."""
+        self._lib.mpc_step_release(self._mem)
+        self._mem = self._lib.mpc_step_checkout()
+        self._args = (*self._args[:4], self._mem)
+
     def __del__(self):
         lib = getattr(self, "_lib", None)
         if lib is not None and hasattr(self, "_mem"):

@@ -240,6 +240,7 @@ int mpc_step_checkout(void) {
   for (int i = 0; i < MAX_MEM; i++) {
     if (in_use[i]) continue;
     if (!pool[i] && !(pool[i] = calloc(1, sizeof(Memory)))) return -1;
+    pool[i]->ready = 0; /* a slot checked out again starts cold: no hot start inherited */
     in_use[i] = 1;
     return i;
   }

@@ -1,0 +1,10 @@
+# Family doorway with constant-velocity pedestrians (mpc_casadi/campaign/families.py).
+name: doorway
+family: doorway
+episodes: 100
+seed: 2000
+settings: {size: 4.0, width: 1.6, humans: 4, speed: [0.6, 1.2], time_limit: 60.0}
+variants:
+  anchor_plain: {avoidance: {anchor_points: true, position_constraints: plain}}
+  plain: {avoidance: {anchor_points: false, position_constraints: plain}}
+  social: {avoidance: {anchor_points: false, position_constraints: social}}

@@ -1,0 +1,10 @@
+# Family standing with constant-velocity pedestrians (mpc_casadi/campaign/families.py).
+name: standing
+family: standing
+episodes: 100
+seed: 2000
+settings: {size: 5.0, humans: 4, speed: [0.0, 0.0], time_limit: 60.0}
+variants:
+  anchor_plain: {avoidance: {anchor_points: true, position_constraints: plain}}
+  plain: {avoidance: {anchor_points: false, position_constraints: plain}}
+  social: {avoidance: {anchor_points: false, position_constraints: social}}

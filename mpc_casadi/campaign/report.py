@@ -1,0 +1,169 @@
+"""The report of a campaign folder: ``REPORT.md``, metric plots and the worst episodes.
+
+Rates come with Wilson 95 % intervals (mpc_casadi/report/rates.py), differences between
+variants are paired on the same seeds, and the ten worst episodes (contacts first, then
+the smallest distance to anyone) are replayed: their scenario file, trajectory plot and
+animation, so a failure is one ``mpc-casadi run`` away.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import yaml  # noqa: E402
+
+from ..report.avoidance_plots import animate_run  # noqa: E402
+from ..report.plots import plot_trajectory  # noqa: E402
+from ..report.rates import paired_difference, wilson_interval  # noqa: E402
+from ..sim.loop import run  # noqa: E402
+from .spec import _ADAPTER, CampaignSpec  # noqa: E402
+from .store import RESULTS, Store  # noqa: E402
+
+#: Episodes replayed in the report.
+WORST = 10
+#: Rates reported, each a boolean metric.
+RATES = ("success", "collision", "timeout")
+
+
+def _fmt(x, digits: int = 3) -> str:
+    return "-" if x is None else f"{x:.{digits}g}" if isinstance(x, float) else str(x)
+
+
+def _rates(spec: CampaignSpec) -> tuple[str, ...]:
+    return RATES + tuple(f"success_within_{limit:g}s" for limit in spec.also_time_limits)
+
+
+def rate_rows(rows: list[dict], spec: CampaignSpec) -> list[dict]:
+    """Per variant: each rate with its Wilson interval, and the distributions' medians."""
+    out = []
+    for variant in spec.variants:
+        sel = [r for r in rows if r["variant"] == variant]
+        if not sel:
+            continue
+        row = {"variant": variant, "episodes": len(sel)}
+        for name in _rates(spec):
+            k = sum(1 for r in sel if r[name])
+            low, high = wilson_interval(k, len(sel))
+            row[name] = (k / len(sel), low, high)
+        towards = [r for r in sel if r["collision"]]
+        row["collision_moving_towards"] = sum(
+            1 for r in towards if r["collision_robot_moving_towards"])
+        times = [r["time_to_goal"] for r in sel if r["time_to_goal"] is not None]
+        row["time_to_goal_median"] = float(np.median(times)) if times else None
+        dist = [r["min_distance"] for r in sel if r["min_distance"] is not None]
+        row["min_distance_median"] = float(np.median(dist)) if dist else None
+        row["errors"] = sum(1 for r in sel if r.get("error"))
+        out.append(row)
+    return out
+
+
+def paired_rows(rows: list[dict], spec: CampaignSpec) -> list[dict]:
+    """Success and collision differences between every two variants, on shared seeds."""
+    by = {(r["variant"], r["seed"]): r for r in rows}
+    names = list(spec.variants)
+    out = []
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            seeds = [s for s in spec.seeds() if (a, s) in by and (b, s) in by]
+            if not seeds:
+                continue
+            for metric in ("success", "collision"):
+                d, low, high = paired_difference([by[(a, s)][metric] for s in seeds],
+                                                 [by[(b, s)][metric] for s in seeds])
+                out.append({"a": a, "b": b, "metric": metric, "pairs": len(seeds),
+                            "difference": d, "low": low, "high": high})
+    return out
+
+
+def worst(rows: list[dict], count: int = WORST) -> list[dict]:
+    """Contacts first (the earliest first), then the smallest distance to anyone."""
+    def key(r):
+        dist = r["min_distance"] if r["min_distance"] is not None else np.inf
+        return (not r["collision"], dist)
+    return sorted(rows, key=key)[:count]
+
+
+def _markdown(spec: CampaignSpec, rates: list[dict], pairs: list[dict],
+              replays: list[dict], source: str) -> str:
+    lines = [f"# Campaign {spec.name}", "",
+             f"Family `{spec.family}`, {spec.episodes} episodes per variant from seed "
+             f"{spec.seed}, {spec.settings.humans} pedestrians, time limit "
+             f"{spec.settings.time_limit:g} s. Command: `mpc-casadi campaign {source}`.",
+             "", "## Rates (Wilson 95 % intervals)", "",
+             "| variant | episodes | " + " | ".join(n.replace("_", " ") for n in _rates(spec))
+             + " | contacts moving towards | median time to goal [s] | median min "
+             "distance [m] | errors |", "|---" * (len(_rates(spec)) + 6) + "|"]
+    for r in rates:
+        cells = [f"{r[n][0]:.3f} [{r[n][1]:.3f}, {r[n][2]:.3f}]" for n in _rates(spec)]
+        lines.append(f"| {r['variant']} | {r['episodes']} | " + " | ".join(cells) +
+                     f" | {r['collision_moving_towards']} | {_fmt(r['time_to_goal_median'])}"
+                     f" | {_fmt(r['min_distance_median'])} | {r['errors']} |")
+    if pairs:
+        lines += ["", "## Paired differences (same seeds; Newcombe's 95 % interval)", "",
+                  "| a | b | metric | pairs | a - b | interval |", "|---|---|---|---|---|---|"]
+        lines += [f"| {p['a']} | {p['b']} | {p['metric']} | {p['pairs']} | "
+                  f"{p['difference']:+.3f} | [{p['low']:+.3f}, {p['high']:+.3f}] |"
+                  for p in pairs]
+    lines += ["", "## Worst episodes", "",
+              "| variant | seed | collision | min distance [m] | replay |", "|---|---|---|---|---|"]
+    lines += [f"| {r['variant']} | {r['seed']} | {r['collision']} | "
+              f"{_fmt(r['min_distance'])} | `mpc-casadi run {r['file']}` |" for r in replays]
+    return "\n".join(lines) + "\n"
+
+
+def _plots(rows: list[dict], spec: CampaignSpec, out_dir: Path) -> None:
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for variant in spec.variants:
+        sel = [r for r in rows if r["variant"] == variant]
+        dist = [r["min_distance"] for r in sel if r["min_distance"] is not None]
+        times = [r["time_to_goal"] for r in sel if r["time_to_goal"] is not None]
+        if dist:
+            axes[0].hist(dist, bins=30, histtype="step", label=variant)
+        if times:
+            axes[1].hist(times, bins=30, histtype="step", label=variant)
+    axes[0].axvline(0.0, color="k", lw=0.8)
+    axes[0].set_xlabel("min distance to anyone [m]")
+    axes[1].set_xlabel("time to goal [s] (successes)")
+    for ax in axes:
+        ax.set_ylabel("episodes")
+        ax.legend(fontsize="small")
+    fig.tight_layout()
+    fig.savefig(out_dir / "metrics.png", dpi=100)
+    plt.close(fig)
+
+
+def write_report(out_dir: Path, source: str = "CAMPAIGN.yaml", replay: int = WORST) -> Path:
+    """Write ``REPORT.md``, ``rates.json``, ``metrics.png`` and ``worst/`` from the
+    campaign folder's results; returns the report's path."""
+    out_dir = Path(out_dir)
+    spec = _ADAPTER.validate_json((out_dir / "campaign.json").read_text(), strict=True)
+    with Store(out_dir / RESULTS) as store:
+        rows = store.rows(spec.digest())
+    rates, pairs = rate_rows(rows, spec), paired_rows(rows, spec)
+    replays = []
+    folder = out_dir / "worst"
+    folder.mkdir(exist_ok=True)
+    for r in worst(rows, replay):
+        stem = f"{r['variant']}-{r['seed']}"
+        path = folder / f"{stem}.yaml"
+        path.write_text(yaml.safe_dump(spec.scenario_doc(r["seed"], r["variant"]),
+                                       sort_keys=False))
+        result = run(spec.episode(r["seed"], r["variant"]))
+        ax = plot_trajectory(result)
+        ax.figure.savefig(folder / f"{stem}.png", dpi=90)
+        plt.close(ax.figure)
+        animate_run(result, folder / f"{stem}.gif")
+        replays.append({**r, "file": str(path)})
+    _plots(rows, spec, out_dir)
+    (out_dir / "rates.json").write_text(json.dumps({"rates": rates, "paired": pairs},
+                                                   indent=1) + "\n")
+    report = out_dir / "REPORT.md"
+    report.write_text(_markdown(spec, rates, pairs, replays, source))
+    return report

@@ -1,0 +1,130 @@
+"""A campaign on Dask: every (seed, variant) episode once, resumed where it stopped.
+
+* Episodes run in-process on the workers; each worker loads a compiled solver once per
+  problem structure and keeps it (a cold start per episode, ``CompiledMpc.reset``), so
+  no episode starts a process or imports casadi.
+* A ``LocalCluster`` of ``workers`` processes on this machine, or the cluster at
+  ``scheduler``; a progress bar with episodes done, rate and time left.
+* Results go to ``results.sqlite`` in the campaign folder (:mod:`.store`) as they come:
+  a campaign killed part-way and started again runs only the missing episodes.
+* An episode is a function of (campaign file, seed, variant) alone, so its row is the
+  same on 1 worker or 10.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict
+from pathlib import Path
+
+import distributed
+from tqdm import tqdm
+
+from ..base.errors import UserError
+from ..report.metrics import episode_metrics
+from ..sim.adapters import build_controller, structure
+from ..sim.loop import run
+from .spec import _ADAPTER, CampaignSpec
+from .store import RESULTS, Store
+
+
+def success_key(limit: float) -> str:
+    """The metric of success within ``limit`` seconds."""
+    return f"success_within_{limit:g}s"
+
+
+class _WorkerCache:
+    """The backends a worker built, one per problem structure (kept on the worker)."""
+
+    def __init__(self, cache_dir: str | None):
+        self.cache_dir = cache_dir
+        self.backends: dict = {}
+
+    def backend(self, scenario):
+        key = (structure(scenario), scenario.controller.backend)
+        if key not in self.backends:
+            self.backends[key] = build_controller(
+                scenario, cache_dir=self.cache_dir, notify=lambda _: None).backend
+        backend = self.backends[key]
+        reset = getattr(backend, "reset", None)
+        if reset is not None:  # a cold start, as on a fresh load: episodes independent
+            reset()
+        return backend
+
+
+def _cache(cache_dir: str | None) -> _WorkerCache:
+    try:
+        worker = distributed.get_worker()
+    except ValueError:  # not on a Dask worker: nothing to keep between calls
+        return _WorkerCache(cache_dir)
+    cache = getattr(worker, "_mpc_campaign_cache", None)
+    if cache is None:
+        cache = _WorkerCache(cache_dir)
+        worker._mpc_campaign_cache = cache
+    return cache
+
+
+def run_episode(spec_json: str, seed: int, variant: str, cache_dir: str | None
+                ) -> tuple[int, str, dict]:
+    """One episode: (seed, variant, its metrics). Runs on a worker."""
+    spec = _ADAPTER.validate_json(spec_json, strict=True)
+    scenario = spec.episode(seed, variant)
+    controller = build_controller(scenario, backend=_cache(cache_dir).backend(scenario))
+    result = run(scenario, controller)
+    metrics = episode_metrics(result, spec.settings.time_limit)
+    for limit in spec.also_time_limits:
+        metrics[success_key(limit)] = episode_metrics(result, limit)["success"]
+    metrics["error"] = result.error
+    return seed, variant, metrics
+
+
+def _client(workers: int, scheduler: str | None) -> distributed.Client:
+    if scheduler:
+        try:
+            return distributed.Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as err:
+            raise UserError(f"--scheduler {scheduler}: cannot connect "
+                            f"({str(err).splitlines()[0][:120]})") from None
+    cluster = distributed.LocalCluster(
+        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+        scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR)
+    return distributed.Client(cluster)
+
+
+def run_campaign(spec: CampaignSpec, out_dir: Path, workers: int = 2,
+                 scheduler: str | None = None, cache_dir: Path | None = None,
+                 notify: Callable[[str], None] = print) -> int:
+    """Run every episode of ``spec`` not yet in ``out_dir/results.sqlite``; returns the
+    number run now."""
+    out_dir = Path(out_dir)
+    with Store(out_dir / RESULTS) as store:
+        key = spec.digest()
+        done = store.done(key)
+        todo = [(seed, v) for v in spec.variants for seed in spec.seeds()
+                if (seed, v) not in done]
+        total = len(spec.variants) * spec.episodes
+        notify(f"campaign {spec.name}: {total - len(todo)} of {total} episodes done, "
+               f"{len(todo)} to run")
+        if not todo:
+            return 0
+        (out_dir / "campaign.json").write_text(json.dumps(asdict(spec), indent=1) + "\n")
+        spec_json = json.dumps(asdict(spec))
+        cache = None if cache_dir is None else str(cache_dir)
+        start = time.perf_counter()
+        with _client(workers, scheduler) as client:
+            futures = client.map(run_episode, [spec_json] * len(todo),
+                                 [s for s, _ in todo], [v for _, v in todo],
+                                 [cache] * len(todo), pure=False)
+            with tqdm(total=len(todo), unit="episode", file=sys.stderr,
+                      disable=None) as bar:
+                for future in distributed.as_completed(futures):
+                    seed, variant, metrics = future.result()
+                    store.add(key, seed, variant, metrics)
+                    bar.update()
+        rate = len(todo) / max(time.perf_counter() - start, 1e-9)
+        notify(f"ran {len(todo)} episodes ({rate:.2f} per second)")
+        return len(todo)

@@ -1,0 +1,150 @@
+"""The campaign file: which family, how many episodes from which seed, which variants.
+
+A campaign file (YAML, read with the same bounds as a scenario file) holds::
+
+    name: circle_crossing_5
+    family: circle_crossing          # mpc_casadi/campaign/families.py
+    episodes: 100                    # episode i runs seed + i
+    seed: 1000
+    settings: {humans: 5, speed: [1.0, 1.0], size: 4.0, time_limit: 40.0}
+    scenario: {controller: {horizon: 20}}       # merged into every episode
+    variants:                                   # compared on the same seeds
+      anchor_plain: {avoidance: {anchor_points: true, position_constraints: plain}}
+      plain: {avoidance: {anchor_points: false, position_constraints: plain}}
+
+Every episode's scenario is validated as a scenario file is, so a bad override is one
+line naming the campaign file, the variant and the key.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+from dataclasses import asdict, field
+from pathlib import Path
+from typing import Annotated, Any
+
+from pydantic import ConfigDict, Field, TypeAdapter, ValidationError
+from pydantic.dataclasses import dataclass
+
+from ..base.errors import UserError, short_path
+from ..sim import scenario_file
+from ..sim.config import Name, Scenario, scenario_from_dict
+from ..sim.pedestrian_config import PedestrianModelName
+from .families import FAMILIES, FamilySettings, generate
+
+_STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+Range = tuple[Annotated[float, Field(ge=0, le=100)], Annotated[float, Field(ge=0, le=100)]]
+
+
+@dataclass(config=_STRICT)
+class SettingsConfig:
+    """A family's settings (mpc_casadi/campaign/families.py, ``FamilySettings``)."""
+
+    humans: Annotated[int, Field(ge=0, le=200)] = 5
+    """Pedestrians in the scene (the density)."""
+    speed: Range = (1.0, 1.0)
+    """Range of preferred speeds [m/s]."""
+    radius: tuple[Annotated[float, Field(gt=0, le=5)], Annotated[float, Field(gt=0, le=5)]] = (
+        0.3, 0.3)
+    """Range of radii [m]."""
+    size: Annotated[float, Field(gt=0, le=100)] = 4.0
+    """The scene's size [m] (circle radius, half a square's side, ...)."""
+    width: Annotated[float, Field(gt=0, le=100)] = 3.0
+    """Corridor or door width [m]."""
+    robot_speed: Annotated[float, Field(gt=0, le=10)] = 0.4
+    """Speed of the robot's reference [m/s]."""
+    time_limit: Annotated[float, Field(gt=0, le=3600)] = 40.0
+    """Duration of every episode [s]."""
+    separation: Annotated[float, Field(ge=0, le=10)] = 0.2
+    """Free space between pedestrians at their starts and goals [m]."""
+    model: PedestrianModelName = "constant_velocity"
+    """Pedestrian model: ``constant_velocity``, ``orca`` or ``social_force``."""
+    robot_visible: bool = False
+    """Pedestrians react to the robot (CrowdNav's default: invisible)."""
+
+
+@dataclass(config=_STRICT)
+class CampaignSpec:
+    """One campaign."""
+
+    name: Name = "campaign"
+    """Short identifier, used in outputs (a file name, as a scenario's)."""
+    family: str = "circle_crossing"
+    """The scene family (``circle_crossing``, ``square_crossing``, ``corridor``,
+    ``head_on``, ``overtaking``, ``standing``, ``doorway``)."""
+    episodes: Annotated[int, Field(ge=1, le=1_000_000)] = 100
+    """Episodes per variant; episode i runs seed + i."""
+    seed: Annotated[int, Field(ge=0, le=2**31)] = 0
+    settings: SettingsConfig = field(default_factory=SettingsConfig)
+    scenario: dict[str, Any] = field(default_factory=dict)
+    """Merged into every episode's scenario (any scenario key but name and obstacles)."""
+    variants: dict[str, dict[str, Any]] = field(
+        default_factory=lambda: {"default": {}})
+    """Name -> scenario overrides; every variant runs the same seeds (paired)."""
+    also_time_limits: tuple[Annotated[float, Field(gt=0, le=3600)], ...] = ()
+    """Success is also reported within each of these [s] (e.g. CrowdNav's 25 s beside a
+    limit scaled to the wheelchair's speed, ``settings.time_limit``)."""
+
+    def __post_init__(self) -> None:
+        if self.family not in FAMILIES:
+            raise ValueError(f"family: unknown family {self.family!r}; expected one of "
+                             f"{', '.join(FAMILIES)}")
+        if not self.variants:
+            raise ValueError("variants: expected at least one variant")
+
+    def family_settings(self) -> FamilySettings:
+        return FamilySettings(**asdict(self.settings))
+
+    def digest(self) -> str:
+        """Hash of everything that decides an episode's result (not the episode count,
+        so a campaign can be extended and keep its rows)."""
+        blob = json.dumps({k: v for k, v in asdict(self).items() if k != "episodes"},
+                          sort_keys=True, default=str)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    def scenario_doc(self, seed: int, variant: str) -> dict:
+        """The scenario document of episode ``seed`` in ``variant`` (plain data)."""
+        doc = generate(self.family, self.family_settings(), seed)
+        merge(doc, copy.deepcopy(self.scenario))
+        merge(doc, copy.deepcopy(self.variants[variant]))
+        doc["name"] = f"{self.name}-{variant}-{seed}"
+        return doc
+
+    def episode(self, seed: int, variant: str, source: str = "campaign") -> Scenario:
+        """The validated scenario of episode ``seed`` in ``variant``."""
+        return scenario_from_dict(self.scenario_doc(seed, variant),
+                                  f"{source} (variant {variant}, seed {seed})")
+
+    def seeds(self) -> range:
+        return range(self.seed, self.seed + self.episodes)
+
+
+def merge(base: dict, overrides: dict) -> dict:
+    """Merge ``overrides`` into ``base`` key by key (mappings recursively)."""
+    for key, value in overrides.items():
+        if isinstance(value, dict) and isinstance(base.get(key), dict):
+            merge(base[key], value)
+        else:
+            base[key] = value
+    return base
+
+
+_ADAPTER = TypeAdapter(CampaignSpec)
+
+
+def load_campaign(path: str | Path) -> CampaignSpec:
+    """Read and validate a campaign file; one line naming the file and key otherwise.
+    The first episode of every variant is validated too."""
+    source = short_path(str(path))
+    data = scenario_file.read(path)
+    if not isinstance(data, dict):
+        raise UserError(f"{source}: expected a mapping of keys at the top level")
+    try:
+        spec = _ADAPTER.validate_json(json.dumps(data), strict=True)
+    except ValidationError as err:
+        raise UserError(scenario_file.describe(source, err)) from None
+    for variant in spec.variants:
+        spec.episode(spec.seed, variant, source)
+    return spec

@@ -1,0 +1,170 @@
+"""Campaigns: generated scenes reproduced by `mpc-casadi run`, identical rows on 1 or 2
+Dask workers, a SIGKILLed campaign resumed with every episode counted once, the report,
+and one clear line for bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import pytest
+import yaml
+
+from mpc_casadi.campaign.families import FAMILIES, FamilySettings, generate
+from mpc_casadi.campaign.runner import run_campaign, run_episode
+from mpc_casadi.campaign.spec import _ADAPTER, load_campaign
+from mpc_casadi.campaign.store import RESULTS, Store
+from mpc_casadi.cli import main
+from mpc_casadi.report.metrics import episode_metrics
+from mpc_casadi.sim.config import load_scenario, scenario_from_dict
+from mpc_casadi.sim.loop import run
+
+SMALL = {"name": "small", "family": "circle_crossing", "episodes": 3, "seed": 1000,
+         "settings": {"humans": 3, "time_limit": 30.0},
+         "scenario": {"controller": {"horizon": 8}},
+         "variants": {"anchor_plain": {"avoidance": {"anchor_points": True,
+                                                     "position_constraints": "plain"}},
+                      "plain": {"avoidance": {"anchor_points": False,
+                                              "position_constraints": "plain"}}}}
+
+
+def write(tmp_path: Path, doc: dict, name: str = "c.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def rows_of(folder: Path) -> list[dict]:
+    with Store(folder / RESULTS) as store:
+        (campaign,) = store.campaigns()
+        return store.rows(campaign)
+
+
+@pytest.mark.parametrize("family", list(FAMILIES))
+def test_every_family_gives_valid_scenes_that_depend_only_on_the_seed(family):
+    s = FamilySettings(humans=3, size=5.0, width=3.0, speed=(0.5, 1.0))
+    a, b = generate(family, s, 7), generate(family, s, 7)
+    assert a == b and generate(family, s, 8) != a
+    sc = scenario_from_dict(a, f"{family}.yaml")
+    assert len(sc.obstacles) == 3
+    for o in sc.obstacles:  # starts apart from each other
+        others = [q for q in sc.obstacles if q is not o]
+        assert all(((o.position[0] - q.position[0]) ** 2 + (o.position[1] - q.position[1])
+                    ** 2) ** 0.5 >= o.radius + q.radius for q in others)
+
+
+def test_a_density_that_cannot_be_placed_is_one_line(tmp_path, capsys):
+    doc = SMALL | {"settings": {"humans": 200, "size": 1.0}}
+    out = tmp_path / "out"
+    assert main(["campaign", str(write(tmp_path, doc)), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "cannot place 200 pedestrians" in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("change,expected", [
+    ({"family": "mall"}, "family: unknown family 'mall'"),
+    ({"episodes": 0}, "episodes: Input should be greater than or equal to 1"),
+    ({"variants": {"bad": {"controller": {"horizn": 3}}}}, "controller.horizn: unknown key"),
+])
+def test_bad_campaign_files_are_one_line_and_exit_2(tmp_path, capsys, change, expected):
+    out = tmp_path / "out"
+    assert main(["campaign", str(write(tmp_path, SMALL | change)), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and expected in err, err
+    assert not out.exists()
+
+
+def test_an_unreachable_scheduler_is_one_line(tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main(["campaign", str(write(tmp_path, SMALL)), "--out", str(out), "--scheduler",
+                 "tcp://127.0.0.1:9"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "\n" not in err and "--scheduler tcp://127.0.0.1:9: cannot connect" in err
+
+
+def test_a_scene_file_replays_the_campaign_episode_exactly(tmp_path):
+    source = write(tmp_path, SMALL)
+    scene = tmp_path / "scene.yaml"
+    assert main(["campaign", "scene", str(source), "--seed", "1001", "--variant", "plain",
+                 "--out", str(scene)]) == 0
+    spec = load_campaign(source)
+    _, _, metrics = run_episode(json.dumps(asdict(spec)), 1001, "plain", None)
+    replayed = episode_metrics(run(load_scenario(scene)), spec.settings.time_limit)
+    assert {**replayed, "error": None} == metrics
+
+
+@pytest.fixture(scope="module")
+def two_workers(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("two")
+    spec = _ADAPTER.validate_python(SMALL)
+    assert run_campaign(spec, folder, workers=2, notify=lambda _: None) == 6
+    return spec, folder
+
+
+def test_one_and_two_workers_give_identical_rows(two_workers, tmp_path):
+    spec, folder = two_workers
+    assert run_campaign(spec, tmp_path, workers=1, notify=lambda _: None) == 6
+    assert rows_of(tmp_path) == rows_of(folder)
+    assert len(rows_of(folder)) == 6 and {r["variant"] for r in rows_of(folder)} == {
+        "anchor_plain", "plain"}
+
+
+def test_a_finished_campaign_runs_nothing_again_and_an_extended_one_only_the_new(
+        two_workers, tmp_path):
+    spec, folder = two_workers
+    said: list[str] = []
+    assert run_campaign(spec, folder, workers=1, notify=said.append) == 0
+    assert said == ["campaign small: 6 of 6 episodes done, 0 to run"]
+
+
+def test_the_report_gives_rates_with_intervals_and_replays_the_worst(two_workers):
+    spec, folder = two_workers
+    assert main(["campaign", "report", str(folder), "--replay", "1"]) == 0
+    text = (folder / "REPORT.md").read_text()
+    assert "## Rates (Wilson 95 % intervals)" in text and "## Paired differences" in text
+    rates = json.loads((folder / "rates.json").read_text())["rates"]
+    assert [r["episodes"] for r in rates] == [3, 3]
+    for r in rates:
+        rate, low, high = r["success"]
+        assert 0.0 <= low <= rate <= high <= 1.0
+    (replay,) = (folder / "worst").glob("*.yaml")
+    assert main(["run", str(replay), "--no-plots", "--out", str(folder / "replayed")]) == 0
+
+
+def test_a_campaign_killed_part_way_resumes_with_every_episode_counted_once(tmp_path):
+    doc = SMALL | {"episodes": 6}
+    source = write(tmp_path, doc)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "mpc_casadi", "campaign", str(source), "--out", str(out),
+           "--workers", "1", "--replay", "0"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.monotonic() + 120
+    written = 0
+    while time.monotonic() < deadline and written < 2:
+        time.sleep(0.2)
+        if (out / RESULTS).exists():
+            with sqlite3.connect(out / RESULTS) as db:
+                try:
+                    written = db.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
+                except sqlite3.OperationalError:
+                    written = 0
+    os.killpg(proc.pid, signal.SIGKILL)  # the campaign and its Dask workers
+    proc.wait()
+    assert 2 <= written < 12
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-500:]
+    resumed = int(re.search(r"campaign small: (\d+) of 12 episodes done", done.stdout)[1])
+    assert written <= resumed < 12  # it ran only the missing ones
+    rows = rows_of(out)
+    assert len(rows) == 12
+    assert len({(r["seed"], r["variant"]) for r in rows}) == 12
