@@ -60,6 +60,10 @@ class FamilySettings:
     react to each other (and to the robot when ``robot_visible``)."""
     robot_visible: bool = False
     """Pedestrians react to the robot (CrowdNav's default is invisible, the hardest)."""
+    robot_start: tuple[float, float] | None = None
+    """The robot's start; None: the family's (the circle's bottom, the corridor's start)."""
+    robot_goal: tuple[float, float] | None = None
+    """The robot's goal; None: the family's."""
 
 
 class PlacementError(UserError):
@@ -248,7 +252,8 @@ def generate(family: str, settings: FamilySettings, seed: int) -> dict:
         raise UserError(f"family: unknown family {family!r}; expected one of "
                         f"{', '.join(FAMILIES)}")
     spec = FAMILIES[family]
-    start, goal = np.array(spec.start(settings)), np.array(spec.goal(settings))
+    start = np.array(settings.robot_start or spec.start(settings), dtype=float)
+    goal = np.array(settings.robot_goal or spec.goal(settings), dtype=float)
     scene = _Scene(settings, np.random.default_rng(seed), start, goal, [], [])
     spec.place(scene)
     heading = math.atan2(*(goal - start)[::-1])

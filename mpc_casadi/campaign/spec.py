@@ -30,7 +30,7 @@ from pydantic.dataclasses import dataclass
 
 from ..base.errors import UserError, short_path
 from ..sim import scenario_file
-from ..sim.config import Name, Scenario, scenario_from_dict
+from ..sim.config import Coordinate, Name, Scenario, scenario_from_dict
 from ..sim.pedestrian_config import PedestrianModelName
 from .families import FAMILIES, FamilySettings, generate
 
@@ -63,6 +63,10 @@ class SettingsConfig:
     """Pedestrian model: ``constant_velocity``, ``orca`` or ``social_force``."""
     robot_visible: bool = False
     """Pedestrians react to the robot (CrowdNav's default: invisible)."""
+    robot_start: tuple[Coordinate, Coordinate] | None = None
+    """The robot's start [m]; None: the family's."""
+    robot_goal: tuple[Coordinate, Coordinate] | None = None
+    """The robot's goal [m]; None: the family's."""
 
 
 @dataclass(config=_STRICT)
