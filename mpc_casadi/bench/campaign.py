@@ -1,6 +1,6 @@
 """``mpc-casadi bench campaign``: campaign throughput on 1 and 2 Dask workers.
 
-The same campaign (circle crossing, 5 pedestrians, 45 s episodes, one variant) runs on a
+The same campaign (circle crossing, 5 ORCA pedestrians, 45 s episodes, one variant) runs on a
 ``LocalCluster`` of 1 worker, then of 2, each into a fresh folder. Rates are episodes
 per second over the whole call, the cluster's start included. Both runs write the same
 rows (checked), so the speed-up compares equal work. Output: ``campaign.csv`` and ``campaign.md``.
@@ -22,7 +22,8 @@ COLUMNS = ("workers", "episodes", "wall_s", "episodes_per_s", "per_worker_per_s"
 
 def campaign(episodes: int, model_settings: dict | None = None) -> dict:
     return {"name": "bench", "family": "circle_crossing", "episodes": episodes, "seed": 1000,
-            "settings": {"humans": 5, "speed": [1.0, 1.0], "size": 4.0, "time_limit": 45.0},
+            "settings": {"humans": 5, "speed": [1.0, 1.0], "size": 4.0, "time_limit": 45.0,
+                         "model": "orca"},
             "scenario": model_settings or {},
             "variants": {"anchor_plain": {"avoidance": {"anchor_points": True,
                                                         "position_constraints": "plain"}}}}
@@ -61,7 +62,7 @@ def main(out_dir: Path, quick: bool = False) -> None:
     speedup = results[1]["episodes_per_s"] / results[0]["episodes_per_s"]
     lines = ["# Campaign throughput", "",
              f"Command: `mpc-casadi bench campaign{' --quick' if quick else ''}`: circle "
-             "crossing, 5 pedestrians, 45 s episodes, anchor points and plain position "
+             "crossing, 5 ORCA pedestrians, 45 s episodes, anchor points and plain position "
              "constraints; cluster start included.", "",
              "| workers | episodes | wall [s] | episodes/s | per worker |", "|---|---|---|---|---|"]
     lines += [f"| {r['workers']} | {r['episodes']} | {r['wall_s']:.1f} | "
