@@ -5,6 +5,7 @@ import-linter, ``pyproject.toml``)::
 
     cli                 the mpc-casadi command
     bench               the benchmarks behind `mpc-casadi bench`
+    campaign            generated episodes on Dask, their store and report
     report              summary.json, plots, the output folder
     sim                 scenario files -> adapters -> the closed loop (plant, sensing)
     control             constraints from what is seen, backend choice, the controller step
