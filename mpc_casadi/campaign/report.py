@@ -83,7 +83,7 @@ def paired_rows(rows: list[dict], spec: CampaignSpec) -> list[dict]:
 
 
 def worst(rows: list[dict], count: int = WORST) -> list[dict]:
-    """Contacts first (the earliest first), then the smallest distance to anyone."""
+    """Contacts first, then by the smallest distance to anyone (deepest contact first)."""
     def key(r):
         dist = r["min_distance"] if r["min_distance"] is not None else np.inf
         return (not r["collision"], dist)

@@ -24,7 +24,7 @@ from ..problem import velocity
 from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
 from . import constraints
 from .backends import MpcBackend
-from .recovery import brake_inputs, clearance, escape_inputs, path_of
+from .recovery import brake_inputs, clearance, escape_inputs, path_of, speed_rows_hold
 from .turning import DEFAULT_TURN, TurnParams, heading_error, is_turning, turn_window, turns
 
 #: Tolerance on constraint satisfaction when a solver's answer is checked [relative].
@@ -140,7 +140,7 @@ class Controller:
                 turn_ref = turn_window(pose, error, n, st.tau, st.epsilon, self.turn)
         shifted = np.vstack([state.plan[1:], state.plan[-1:]])
         theta = predict_headings(pose[2], shifted, st.tau, st.epsilon)
-        predicted = np.vstack([xi0, xi0 + st.tau * np.cumsum(shifted, axis=0)])
+        predicted = path_of(xi0, shifted, st.tau)
         if not self.use_position_constraints:
             obstacles, segments = np.zeros((0, 5)), np.zeros((0, 2, 2))
         planes = constraints.assemble(self.planes, predicted, obstacles, segments)
@@ -212,13 +212,12 @@ class Controller:
     def _brake(self, state: ControllerState, pose: np.ndarray, xi0: np.ndarray,
                outcome: Outcome) -> tuple[StepOutput, ControllerState]:
         """Brake within the acceleration limit, solving nothing."""
-        st, n, m = self.settings, self.structure.horizon, self.structure.n_slots
+        st, n = self.settings, self.structure.horizon
         braking = brake_inputs(state.u_last, st.du_max, n)
         u, conflict = self._limit(braking[0], state.u_last, pose[2])
-        planes = constraints.HalfPlanes(
-            np.zeros((m, n + 1, 2)), np.ones((m, n + 1)), np.zeros((m, n + 1)),
-            np.full(m, constraints.INACTIVE, dtype=np.int64), np.zeros(m, dtype=bool))
-        predicted = np.vstack([xi0, xi0 + st.tau * np.cumsum(braking, axis=0)])
+        predicted = path_of(xi0, braking, st.tau)
+        planes = constraints.assemble(self.planes, predicted, np.zeros((0, 5)),
+                                      np.zeros((0, 2, 2)))  # every slot inactive
         result = StepResult.failed(self.structure, "not solved (blind)")
         out = StepOutput(u, self._wheels(u, pose[2]), outcome, result, planes, predicted,
                          False, conflict)
@@ -233,15 +232,9 @@ class Controller:
         if not (np.all(np.isfinite(r.u)) and np.all(np.isfinite(r.xi))
                 and np.all(np.isfinite(r.slack))):
             return False
-        tol = CHECK_TOL * max(1.0, st.omega_max)
-        if s.linear_velocity:
-            a = wheel_matrix(data.theta, st.epsilon, st.wheel_radius, st.wheel_distance)
-            w = np.einsum("nij,nj->ni", a, r.u)
-            if np.any(w > st.omega_max + tol) or np.any(w < st.omega_min - tol):
-                return False
-            forward = np.cos(data.theta) * r.u[:, 0] + np.sin(data.theta) * r.u[:, 1]
-            if np.any(forward < -st.v_reverse - CHECK_TOL):
-                return False
+        if s.linear_velocity and not speed_rows_hold(
+                r.u, data.theta, st, CHECK_TOL * max(1.0, st.omega_max), CHECK_TOL):
+            return False
         if s.quadratic_velocity and np.any(np.linalg.norm(r.u, axis=1) > st.v_max * (1 + 1e-5)):
             return False
         if s.polygon_velocity:

@@ -53,14 +53,15 @@ def _toward(u_last: np.ndarray, target: np.ndarray, du_max: float, horizon: int
     return out
 
 
-def _admissible(u: np.ndarray, theta: np.ndarray, st: MpcSettings) -> bool:
-    """Within the wheel-speed and reverse limits at the predicted headings (the QP's own
-    linear velocity rows), to a tolerance."""
+def speed_rows_hold(u: np.ndarray, theta: np.ndarray, st: MpcSettings,
+                    wheel_tol: float = 1e-9, reverse_tol: float = 1e-9) -> bool:
+    """Inputs (N, 2) within the wheel-speed and reverse limits at the predicted headings
+    (N,): the QP's own linear velocity rows (problem/parameters.py), to the tolerances."""
     w = np.einsum("nij,nj->ni", wheel_matrix(theta, st.epsilon, st.wheel_radius,
                                              st.wheel_distance), u)
     forward = np.cos(theta) * u[:, 0] + np.sin(theta) * u[:, 1]
-    return bool(np.all(w <= st.omega_max + 1e-9) and np.all(w >= st.omega_min - 1e-9)
-                and np.all(forward >= -st.v_reverse - 1e-9))
+    return bool(np.all(w <= st.omega_max + wheel_tol) and np.all(w >= st.omega_min - wheel_tol)
+                and np.all(forward >= -st.v_reverse - reverse_tol))
 
 
 def clearance(path: np.ndarray, obstacles: np.ndarray, segments: np.ndarray, tau: float,
@@ -98,7 +99,7 @@ def escape_inputs(xi0: np.ndarray, u_last: np.ndarray, theta: np.ndarray,
         return braking
     for phi in 2 * np.pi * np.arange(DIRECTIONS) / DIRECTIONS:
         u = _toward(u_last, st.v_max * np.array([np.cos(phi), np.sin(phi)]), st.du_max, n)
-        if _admissible(u, theta, st):
+        if speed_rows_hold(u, theta, st):
             s = score(u)
             if s > best_score:
                 best, best_score = u, s
