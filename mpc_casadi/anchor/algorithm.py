@@ -32,7 +32,7 @@ from .collision import (
     partitions,
     required_velocity,
 )
-from .effective import effective_obstacles
+from .effective import effective_obstacles, leave_to_mpc
 
 
 class StopReason(enum.Enum):
@@ -270,7 +270,8 @@ def modify_trajectory(t_ref: np.ndarray, robot_position: np.ndarray, obstacles: 
     segments: (m, 2, 2).
     """
     t_ref, robot, obstacles, segments = _validated(t_ref, robot_position, obstacles, segments)
-    obstacles = effective_obstacles(obstacles, t_ref, robot, params.crossing_speed)
+    obstacles = leave_to_mpc(effective_obstacles(obstacles, t_ref, robot, params.crossing_speed),
+                             t_ref[-1], params.extra_radius)
     frame = ObstacleFrame.from_array(obstacles, params.extra_radius, min_speed=0.0)
     work = _Working(t_ref.copy(), np.arange(len(t_ref)), [(0, robot)],
                     CorridorPoints.of(t_ref, frame))

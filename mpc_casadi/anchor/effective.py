@@ -12,6 +12,12 @@ corridor is then its own disc, and "behind" it is the far side along the referen
 the avoidance escapes sideways, passes and merges beyond it, like a head-on one. The
 generator runs every step on fresh positions, so a slow walker's detour moves with them.
 Obstacles crossing faster, and head-on ones, keep their velocity (the thesis's cases).
+
+A standing obstacle whose disc of radius d_s holds the reference's end (the goal) cannot be
+passed and merged beyond: every detour ends inside its disc, so the reference would circle
+it for ever. Such obstacles are left to the MPC's position constraints
+(:func:`leave_to_mpc`), which keep the robot out of their contact line while it reaches
+the goal (docs/algorithm.md, "Margins that yield").
 """
 
 from __future__ import annotations
@@ -60,4 +66,14 @@ def effective_obstacles(obstacles: np.ndarray, t_ref: np.ndarray, robot: np.ndar
     v_across = np.hypot(*(v - v_along[:, None] * along).T)
     standing = (v_across < crossing_speed) & (v_along > -crossing_speed) & finite
     obs[standing, 2:4] = -STANDING_SPEED * along[standing]
+    return obs
+
+
+def leave_to_mpc(obstacles: np.ndarray, goal: np.ndarray, extra_radius: float) -> np.ndarray:
+    """The rows of :func:`effective_obstacles` with every standing obstacle whose disc of
+    radius d_s = r + ``extra_radius`` [m] holds ``goal`` (2,) set to NaN (ignored)."""
+    obs = np.array(obstacles, dtype=float).reshape(-1, 5)
+    speed = np.hypot(obs[:, 2], obs[:, 3])
+    near = np.hypot(*(obs[:, :2] - np.asarray(goal, dtype=float)).T) < obs[:, 4] + extra_radius
+    obs[(speed <= 2 * STANDING_SPEED) & near] = np.nan
     return obs

@@ -12,6 +12,13 @@ distance), never the contact line itself.
   projection falls outside the segment, the segment's own line when inside), with its
   side chosen so the current position satisfies it (Eq. 3.69-3.70).
 
+Margins that yield: a margin is a wish, the contact line a limit. Where the path the reference
+asks for (from P to the reference window, then along it) passes a wall or a standing
+person inside the margin (a door, a goal beside someone), a full margin would make the
+robot stop short for ever; there the margin shrinks so that this path stays outside it
+(:func:`yielded_margin`). Moving people keep
+their whole margin, and so does anything the reference runs into (docs/algorithm.md).
+
 The MPC has a fixed number of slots; :func:`assemble` fills them with the closest
 constraints and leaves the rest inactive (h = 0, l = 1, dl = 0).
 """
@@ -22,7 +29,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..base.geometry import point_segment_distance, unit_or, wall_lines
+from ..base.geometry import (
+    point_segment_distance,
+    segment_segment_distance,
+    unit_or,
+    wall_lines,
+)
 from ..perception.social import PersonalSpace, social_half_planes
 
 
@@ -42,6 +54,26 @@ class HalfPlanes:
 
 
 INACTIVE = np.iinfo(np.int64).min
+
+#: Obstacles slower than this are standing: their margin may yield [m/s].
+STANDING_SPEED = 0.2
+#: Where the reference passes this close beyond a contact line, the margin is gone [m].
+YIELD_CLEARANCE = 0.1
+
+
+def yielded_margin(gap: np.ndarray, margin: np.ndarray | float,
+                   clearance: float = YIELD_CLEARANCE) -> np.ndarray:
+    """The margin dl [m] left where the reference passes ``gap`` [m] beyond contact.
+
+    The whole margin where the reference keeps it (gap >= margin) or runs into the
+    obstacle (gap < 0); none where it passes within ``clearance`` of contact; linear in
+    between, so the reference stays outside the yielded margin (dl <= gap).
+    """
+    gap, margin = np.broadcast_arrays(np.asarray(gap, dtype=float),
+                                      np.asarray(margin, dtype=float))
+    clearance = np.minimum(clearance, margin / 2)
+    ramp = np.clip((gap - clearance) / np.maximum(margin - clearance, 1e-12), 0.0, 1.0)
+    return np.where((gap < 0) | (gap >= margin), margin, margin * ramp)
 
 
 def obstacle_half_planes(
@@ -97,10 +129,13 @@ class ConstraintParams:
     """Slack-relaxable margin Delta l beyond contact [m] (Eq. 3.75)."""
     personal_space: PersonalSpace | None = None
     """Socially-compliant obstacle constraints (Eq. 3.82-3.89), or None for tangents."""
+    margins_yield: bool = True
+    """Margins of walls and standing people yield where the reference passes inside them
+    (:func:`yielded_margin`); False: the thesis's fixed margins."""
 
 
 def assemble(params: ConstraintParams, robot_pred: np.ndarray, obstacles: np.ndarray,
-             segments: np.ndarray) -> HalfPlanes:
+             segments: np.ndarray, reference: np.ndarray | None = None) -> HalfPlanes:
     """Fill ``params.n_slots`` slots with the constraints closest to the robot.
 
     robot_pred: predicted positions of P (N+1, 2), row 0 the current one;
@@ -108,6 +143,9 @@ def assemble(params: ConstraintParams, robot_pred: np.ndarray, obstacles: np.nda
     Obstacles are predicted at constant velocity (Eq. 4.3). Non-finite obstacle rows are
     ignored. With a ``personal_space`` obstacles get the socially-compliant half-planes
     (Eq. 3.89) and their margin is Delta l_sl (Algorithm 1) instead of ``margin``.
+    reference: the MPC's reference window (N+1, 2); with ``params.margins_yield`` the
+    margins of walls and standing obstacles yield to the path from P through it (module
+    docstring).
     """
     n_slots, horizon, tau = params.n_slots, params.horizon, params.tau
     robot_radius, epsilon, margin = params.robot_radius, params.epsilon, params.margin
@@ -118,6 +156,10 @@ def assemble(params: ConstraintParams, robot_pred: np.ndarray, obstacles: np.nda
     steps = np.arange(horizon + 1)[:, None] * tau
     robot_vel = None if personal_space is None else _plan_velocity(robot_pred, tau)
     pos = robot_pred[0]
+    legs = None  # the path the reference asks for: P to the window, then the window
+    if params.margins_yield and reference is not None:
+        path = np.vstack([pos, np.asarray(reference, dtype=float).reshape(horizon + 1, 2)])
+        legs = (path[:-1], path[1:])
     candidates = []  # (clearance, source, h, l, dl)
     for j, (x, y, vx, vy, r) in enumerate(obstacles):
         if not np.all(np.isfinite([x, y, vx, vy, r])) or r < 0:
@@ -129,15 +171,20 @@ def assemble(params: ConstraintParams, robot_pred: np.ndarray, obstacles: np.nda
         else:
             h, l, dl = social_half_planes(centres, (vx, vy), robot_pred, robot_vel, r, contact,
                                           personal_space)
+        if legs is not None and np.hypot(vx, vy) < STANDING_SPEED:
+            dl = yielded_margin(np.min(point_segment_distance(centres[0], *legs)) - contact, dl)
         clearance = np.min(np.linalg.norm(robot_pred - centres, axis=1)) - contact
         candidates.append((clearance, j, h, l, dl))
     for j, (a, b) in enumerate(segments):
         h, l = wall_line(a, b, pos)
         contact = robot_radius + epsilon
         clearance = float(point_segment_distance(pos, a, b)) - contact
+        dl = np.full(horizon + 1, margin)
+        if legs is not None:
+            dl = yielded_margin(np.min(segment_segment_distance(*legs, a, b)) - contact, dl)
         candidates.append(
             (clearance, -1 - j, np.tile(h, (horizon + 1, 1)), np.full(horizon + 1, l - contact),
-             np.full(horizon + 1, margin))
+             dl)
         )
     candidates.sort(key=lambda c: c[0])
     h_all = np.zeros((n_slots, horizon + 1, 2))

@@ -103,12 +103,14 @@ class Controller:
                  backend: MpcBackend, robot_radius: float, safety_distance: float,
                  fallback_steps: int, use_position_constraints: bool,
                  personal_space: PersonalSpace | None = None,
-                 turn: TurnParams | None = DEFAULT_TURN):
+                 turn: TurnParams | None = DEFAULT_TURN, margins_yield: bool = True):
         """``backend`` solves the MPC (:func:`~mpc_casadi.control.backends.make_backend`);
         robot_radius and safety_distance [m]; fallback_steps: failed solves in a row that
         reuse the previous plan before braking; ``personal_space``: socially-compliant
         obstacle constraints (Eq. 3.82-3.89) instead of tangents; ``turn``: when to turn on
-        the spot towards a reference behind the robot (None: never)."""
+        the spot towards a reference behind the robot (None: never); ``margins_yield``:
+        margins of walls and standing people yield to the reference
+        (:func:`~mpc_casadi.control.constraints.yielded_margin`)."""
         self.structure = structure
         self.settings = settings
         self.backend = backend
@@ -118,7 +120,7 @@ class Controller:
         self.planes = constraints.ConstraintParams(
             n_slots=structure.n_slots, horizon=structure.horizon, tau=settings.tau,
             robot_radius=robot_radius, epsilon=settings.epsilon, margin=safety_distance,
-            personal_space=personal_space)
+            personal_space=personal_space, margins_yield=margins_yield)
 
     def initial_state(self) -> ControllerState:
         return ControllerState.initial(self.structure.horizon)
@@ -143,7 +145,7 @@ class Controller:
         predicted = path_of(xi0, shifted, st.tau)
         if not self.use_position_constraints:
             obstacles, segments = np.zeros((0, 5)), np.zeros((0, 2, 2))
-        planes = constraints.assemble(self.planes, predicted, obstacles, segments)
+        planes = constraints.assemble(self.planes, predicted, obstacles, segments, ref)
         data = StepData(np.asarray(xi0, float), np.asarray(ref, float), theta, state.u_last,
                         planes.h, planes.l, planes.dl)
         result, outcome, turning = None, Outcome.SOLVED, False

@@ -189,6 +189,12 @@ class AvoidanceConfig:
     safety_distance: Annotated[float, Field(ge=0, le=100)] = 0.3
     """Margin beyond contact that the slack may relax (Delta l_sl, Eq. 3.75) [m]; for walls,
     and for pedestrians unless ``social``. At most 100 m, like every size."""
+    margins_yield: bool = True
+    """Margins of walls and of standing people (slower than 0.2 m/s) shrink where the
+    reference itself passes inside them, down to none where it passes within 0.1 m of
+    contact: a door narrower than the robot with both margins, a goal beside someone
+    standing (docs/algorithm.md, "Margins that yield"). The contact line never moves.
+    False: the thesis's fixed margins."""
     passing_side: PassingSide = "left"
     """``social`` only: the side of a pedestrian robots pass on, which gets the narrow
     personal-space limit (thesis: ``left``, d_s = 0.5 m against d_l = 0.8 m)."""
