@@ -97,6 +97,11 @@ class ConstraintParams:
     """Slack-relaxable margin Delta l beyond contact [m] (Eq. 3.75)."""
     personal_space: PersonalSpace | None = None
     """Socially-compliant obstacle constraints (Eq. 3.82-3.89), or None for tangents."""
+    predict_obstacles: bool = True
+    """Place stage i's line at the obstacle's position predicted at constant velocity
+    (Eq. 4.3); False: at its measured position for every stage, as Section 3.7 writes
+    the constraints (only the robot's state is predicted, Eq. 3.72), which is what lets
+    a fast pedestrian run into the robot in thesis 5.6 (docs/anchor_points.md)."""
 
 
 def assemble(params: ConstraintParams, robot_pred: np.ndarray, obstacles: np.ndarray,
@@ -105,9 +110,10 @@ def assemble(params: ConstraintParams, robot_pred: np.ndarray, obstacles: np.nda
 
     robot_pred: predicted positions of P (N+1, 2), row 0 the current one;
     obstacles: seen obstacles (n, 5) [x, y, vx, vy, radius]; segments: walls (m, 2, 2).
-    Obstacles are predicted at constant velocity (Eq. 4.3). Non-finite obstacle rows are
-    ignored. With a ``personal_space`` obstacles get the socially-compliant half-planes
-    (Eq. 3.89) and their margin is Delta l_sl (Algorithm 1) instead of ``margin``.
+    Obstacles are predicted at constant velocity (Eq. 4.3), or held where they are measured
+    (``params.predict_obstacles`` False). Non-finite obstacle rows are ignored. With a
+    ``personal_space`` obstacles get the socially-compliant half-planes (Eq. 3.89) and
+    their margin is Delta l_sl (Algorithm 1) instead of ``margin``.
     """
     n_slots, horizon, tau = params.n_slots, params.horizon, params.tau
     robot_radius, epsilon, margin = params.robot_radius, params.epsilon, params.margin
@@ -115,14 +121,15 @@ def assemble(params: ConstraintParams, robot_pred: np.ndarray, obstacles: np.nda
     robot_pred = np.asarray(robot_pred, dtype=float)
     obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 5)
     segments = np.asarray(segments, dtype=float).reshape(-1, 2, 2)
-    steps = np.arange(horizon + 1)[:, None] * tau
+    # How far ahead each stage predicts the obstacles [s] (0: held where measured).
+    ahead = np.arange(horizon + 1)[:, None] * (tau if params.predict_obstacles else 0.0)
     robot_vel = None if personal_space is None else _plan_velocity(robot_pred, tau)
     pos = robot_pred[0]
     candidates = []  # (clearance, source, h, l, dl)
     for j, (x, y, vx, vy, r) in enumerate(obstacles):
         if not np.all(np.isfinite([x, y, vx, vy, r])) or r < 0:
             continue
-        centres = np.array([x, y]) + steps * np.array([vx, vy])
+        centres = np.array([x, y]) + ahead * np.array([vx, vy])
         contact = robot_radius + r + epsilon
         if personal_space is None:
             h, l, dl = obstacle_half_planes(centres, robot_pred, contact, margin)

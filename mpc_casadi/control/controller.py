@@ -5,10 +5,10 @@ window, the seen obstacles, the map and a :class:`ControllerState` (previous pla
 applied input, count of consecutive failures), returning a new state. The solver object
 it holds keeps no information between calls that changes the answer.
 
-Whatever the solver returns, the command is finite and within the wheel-speed and
-acceleration limits: a failed or invalid solution is replaced by the previous plan
-shifted one step (at most ``fallback_steps`` times in a row), then by braking within the
-acceleration limit.
+Whatever the solver returns, the command is finite and within the wheel-speed limits,
+and the acceleration limits when the structure has them: a failed or invalid solution is
+replaced by the previous plan shifted one step (at most ``fallback_steps`` times in a
+row), then by braking within the acceleration limit.
 """
 
 from __future__ import annotations
@@ -103,12 +103,13 @@ class Controller:
                  backend: MpcBackend, robot_radius: float, safety_distance: float,
                  fallback_steps: int, use_position_constraints: bool,
                  personal_space: PersonalSpace | None = None,
-                 turn: TurnParams | None = DEFAULT_TURN):
+                 turn: TurnParams | None = DEFAULT_TURN, predict_obstacles: bool = True):
         """``backend`` solves the MPC (:func:`~mpc_casadi.control.backends.make_backend`);
         robot_radius and safety_distance [m]; fallback_steps: failed solves in a row that
         reuse the previous plan before braking; ``personal_space``: socially-compliant
         obstacle constraints (Eq. 3.82-3.89) instead of tangents; ``turn``: when to turn on
-        the spot towards a reference behind the robot (None: never)."""
+        the spot towards a reference behind the robot (None: never);
+        ``predict_obstacles``: see :class:`.constraints.ConstraintParams`."""
         self.structure = structure
         self.settings = settings
         self.backend = backend
@@ -118,7 +119,7 @@ class Controller:
         self.planes = constraints.ConstraintParams(
             n_slots=structure.n_slots, horizon=structure.horizon, tau=settings.tau,
             robot_radius=robot_radius, epsilon=settings.epsilon, margin=safety_distance,
-            personal_space=personal_space)
+            personal_space=personal_space, predict_obstacles=predict_obstacles)
 
     def initial_state(self) -> ControllerState:
         return ControllerState.initial(self.structure.horizon)
@@ -251,19 +252,22 @@ class Controller:
     def _limit(self, u: np.ndarray, u_last: np.ndarray, theta: float
                ) -> tuple[np.ndarray, bool]:
         """The point closest to u that meets the wheel limits and the reverse-speed limit at
-        heading theta and the acceleration box around u_last; if no point meets them all
-        (the heading changed under a fast u_last), u is scaled towards zero into the wheel
-        limits alone (hardware first; the wheel set is symmetric about zero, so scaling
-        never leaves it, nor the reverse limit). Returns (command, whether it came to
-        that)."""
+        heading theta and, when the structure has acceleration constraints, the
+        acceleration box around u_last; if no point meets them all (the heading changed
+        under a fast u_last), u is scaled towards zero into the wheel limits alone
+        (hardware first; the wheel set is symmetric about zero, so scaling never leaves
+        it, nor the reverse limit). Returns (command, whether it came to that)."""
         st = self.settings
         u = np.where(np.isfinite(u), u, u_last)
         a = wheel_matrix(theta, st.epsilon, st.wheel_radius, st.wheel_distance)
         eye = np.eye(2)
         backward = -np.array([[np.cos(theta), np.sin(theta)]])
-        rows = np.vstack([a, -a, backward, eye, -eye])
+        rows = np.vstack([a, -a, backward])
         rhs = np.concatenate([np.full(2, st.omega_max), np.full(2, -st.omega_min),
-                              [st.v_reverse], u_last + st.du_max, st.du_max - u_last])
+                              [st.v_reverse]])
+        if self.structure.acceleration_constraints:  # off: the wheels alone (thesis Fig. 5.8)
+            rows = np.vstack([rows, eye, -eye])
+            rhs = np.concatenate([rhs, u_last + st.du_max, st.du_max - u_last])
         closest = project_onto_polygon(u, rows, rhs)
         if closest is not None:
             return closest, False

@@ -101,7 +101,8 @@ def build_controller(scenario: Scenario, backend: MpcBackend | None = None,
         robot_radius=scenario.robot.radius,
         safety_distance=scenario.avoidance.safety_distance, fallback_steps=c.fallback_steps,
         use_position_constraints=scenario.avoidance.position_constraints != "none",
-        personal_space=personal_space(scenario))
+        personal_space=personal_space(scenario),
+        predict_obstacles=scenario.avoidance.obstacle_prediction == "constant_velocity")
 
 
 def faults(scenario: Scenario) -> list[Fault]:

@@ -70,6 +70,7 @@ Name = Annotated[str, AfterValidator(_file_name)]
 PositionConstraints = Literal["none", "plain", "social"]
 SensorMode = Literal["ground_truth", "laser"]
 PassingSide = Literal["left", "right"]
+ObstaclePrediction = Literal["constant_velocity", "held"]
 ReferenceMode = Literal["track", "goals"]
 
 
@@ -192,6 +193,11 @@ class AvoidanceConfig:
     passing_side: PassingSide = "left"
     """``social`` only: the side of a pedestrian robots pass on, which gets the narrow
     personal-space limit (thesis: ``left``, d_s = 0.5 m against d_l = 0.8 m)."""
+    obstacle_prediction: ObstaclePrediction = "constant_velocity"
+    """Where the position constraints place a pedestrian at stage i: ``constant_velocity``
+    predicts it (Eq. 4.3); ``held`` keeps it where it is measured for every stage, as
+    Section 3.7 writes the constraints, which reproduces the thesis's collision in 5.6
+    (docs/anchor_points.md). The anchor-point generator always predicts."""
 
 
 @dataclass(config=_STRICT)
