@@ -4,6 +4,7 @@ The package is layered; each layer imports only from the ones below it (checked 
 import-linter, ``pyproject.toml``)::
 
     cli                 the mpc-casadi command
+    reproduce           the thesis's Chapter 5, experiment by experiment, figure by figure
     bench               the benchmarks behind `mpc-casadi bench`
     campaign            generated episodes on Dask, their store and report
     report              summary.json, plots, the output folder

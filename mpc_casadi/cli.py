@@ -22,6 +22,7 @@ from .campaign import command as campaign_command
 from .codegen import build, generate
 from .codegen.generate import DRIVER, FUNCTION, LIBRARY
 from .report.output import check_target, prepare_dir, publish_run, staged
+from .reproduce import command as reproduce_command
 from .sim.adapters import build_controller, structure
 from .sim.config import Scenario, load_scenario, load_scenario_or_controller, scenario_from_dict
 from .sim.interrupt import Guarded, RunInterrupted, deferred_sigint
@@ -63,6 +64,16 @@ def _parser() -> argparse.ArgumentParser:
     campaign = sub.add_parser("campaign", help="run a campaign of generated episodes on "
                                                "Dask, report on one, or write one episode")
     campaign_command.add_arguments(campaign)
+
+    rep = sub.add_parser("reproduce", help="run every experiment of the thesis's Chapter 5; "
+                                           "write its figures and REPRODUCTION.md")
+    rep.add_argument("--out", required=True, help="folder to write to (an older one there "
+                                                  "is replaced)")
+    rep.add_argument("--only", nargs="+", metavar="KEY",
+                     help="only these experiments: " + ", ".join(
+                         e.key for e in reproduce_command.EXPERIMENTS))
+    rep.add_argument("--cache-dir", help="folder of generated solvers (default: "
+                                         "$MPC_CASADI_CODEGEN_CACHE or the cache folder)")
 
     bench = sub.add_parser("bench", help="run a benchmark")
     bench.add_argument("kind", help="benchmark kind: " + (", ".join(BENCHMARKS) or "none yet"))
@@ -219,6 +230,11 @@ def cmd_codegen(args) -> int:
     return 0
 
 
+def cmd_reproduce(args) -> int:
+    return reproduce_command.main(_path(args.out, "--out"), args.only,
+                                  _path(args.cache_dir, "--cache-dir"))
+
+
 def _fail(message: str, status: int) -> int:
     print(one_line(PREFIX + message, LINE), file=sys.stderr)
     return status
@@ -227,6 +243,7 @@ def _fail(message: str, status: int) -> int:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     command = {"run": cmd_run, "bench": cmd_bench, "codegen": cmd_codegen,
+               "reproduce": cmd_reproduce,
                "campaign": lambda a: campaign_command.command(a, _path)}[args.command]
     try:
         return command(args)

@@ -98,7 +98,7 @@ def test_readme_layout_table_matches_the_tree():
 
 def test_package_docstring_draws_every_layer():
     doc = (PACKAGE / "__init__.py").read_text()
-    for layer in ("cli", "bench", "campaign", "report", "sim", "control", "codegen",
+    for layer in ("cli", "reproduce", "bench", "campaign", "report", "sim", "control", "codegen",
                   "solvers", "anchor", "perception", "problem", "base"):
         assert re.search(rf"\b{layer}\b", doc), layer
 

@@ -31,6 +31,8 @@ from .summary import summarize
 RUN_FILES = ("summary.json", "log.npz", "animation.gif", "*.png")
 #: What ``mpc-casadi codegen`` writes: a folder holding its record is an older one.
 CODEGEN_RECORD = "mpc_step.json"
+#: Likewise for ``mpc-casadi reproduce``.
+REPRODUCE_RECORD = "REPRODUCTION.md"
 
 
 def prepare_dir(path: Path, what: str = "--out") -> Path:
@@ -51,9 +53,10 @@ def prepare_dir(path: Path, what: str = "--out") -> Path:
 def _replaceable(folder: Path, kind: str) -> str | None:
     """Why ``folder`` may not be replaced by a new output of ``kind``, or None."""
     names = [p.name for p in folder.iterdir()]
-    if kind == "codegen":
-        ok = not names or CODEGEN_RECORD in names
-        return None if ok else f"holds files but no {CODEGEN_RECORD}"
+    record = {"codegen": CODEGEN_RECORD, "reproduce": REPRODUCE_RECORD}.get(kind)
+    if record is not None:
+        ok = not names or record in names
+        return None if ok else f"holds files but no {record}"
     other = [n for n in names if not any(Path(n).match(pattern) for pattern in RUN_FILES)
              and not n.startswith((".summary.json.", ".log.npz."))]
     return f"holds {excerpt(other[0])}, which a run does not write" if other else None
@@ -62,7 +65,7 @@ def _replaceable(folder: Path, kind: str) -> str | None:
 def check_target(path: Path, what: str = "--out", kind: str = "run") -> Path:
     """``path`` as an absolute folder that a new output may take, without writing anything:
     missing (its first existing parent writable), or an older output of ``kind`` (``run``
-    or ``codegen``). Raises :class:`UserError` with one line."""
+    ``codegen`` or ``reproduce``). Raises :class:`UserError` with one line."""
     path = Path(os.path.realpath(path))  # a link: the folder it names is the output
     where = f"{what} {short_path(path)}"
     try:

@@ -1,0 +1,99 @@
+"""The closed-loop runs behind the reproduction: a shipped scenario with a few settings
+changed (:class:`Variant`), simulated once each, and views of a run for the figures.
+
+Every variant is a scenario of ``scenarios/`` validated again after its changes, so a
+variant is exactly what ``mpc-casadi run`` would run from a file holding those settings.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..bench.avoidance import scenario_dir
+from ..report.output import write_run
+from ..sim.adapters import build_controller
+from ..sim.config import Scenario, load_scenario, scenario_from_dict
+from ..sim.loop import RunResult, run
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One run: a shipped scenario and what is changed in it."""
+
+    label: str
+    """Name of the run, of its scenario and of its folder ``runs/<label>``."""
+    scenario: str
+    """File name in ``scenarios/``, without ``.yaml``."""
+    changes: Mapping[str, Any]
+    """Settings changed, as in a scenario file: ``{"controller": {"solver": "ipopt"}}``;
+    a mapping is merged into the file's, anything else replaces it."""
+
+    def build(self) -> Scenario:
+        base = load_scenario(scenario_dir() / f"{self.scenario}.yaml")
+        data = _merged(dataclasses.asdict(base), {**self.changes, "name": self.label})
+        return scenario_from_dict(data, f"{self.scenario}.yaml ({self.label})")
+
+
+def _merged(data: dict, changes: Mapping) -> dict:
+    out = copy.deepcopy(data)
+    for key, value in changes.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), dict):
+            out[key] = _merged(out[key], value)
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def steps_of(variant: Variant) -> int:
+    """The most steps the variant's run takes (it may end earlier, at the goal)."""
+    sc = variant.build()
+    return int(round(sc.duration / sc.controller.tau))
+
+
+def simulate(variant: Variant, cache_dir: Path | None, notify: Callable[[str], None],
+             progress: Callable[[int, int], None] | None = None) -> RunResult:
+    """The variant's closed loop; a failure mid-run is the result's ``error``. ``notify``
+    gets the backend's one-liners (a solver compiled, or the compiled backend
+    unavailable)."""
+    scenario = variant.build()
+    controller = build_controller(scenario, cache_dir=cache_dir, notify=notify)
+    return run(scenario, controller, progress=progress)
+
+
+def save(result: RunResult, runs_dir: Path) -> dict:
+    """``runs_dir/<label>/summary.json`` and ``log.npz``; returns the summary."""
+    folder = runs_dir / result.scenario.name
+    folder.mkdir(parents=True, exist_ok=True)
+    return write_run(result, folder, plots=False)
+
+
+def until(result: RunResult, step: int) -> RunResult:
+    """The run as it was at ``step`` (its log cut after that step)."""
+    step = int(np.clip(step, 0, max(result.steps - 1, 0)))
+    return dataclasses.replace(result, log={k: v[: step + 1] for k, v in result.log.items()})
+
+
+def on_clock(result: RunResult, offset: float) -> RunResult:
+    """The run with its times moved by ``offset`` [s] (the thesis's clock)."""
+    return dataclasses.replace(result, log={**result.log, "t": result.log["t"] + offset})
+
+
+def first_step(mask: np.ndarray, default: int | None = None) -> int | None:
+    """Index of the first True of ``mask``, or ``default``."""
+    hits = np.flatnonzero(mask)
+    return int(hits[0]) if len(hits) else default
+
+
+def asked_inputs(result: RunResult) -> np.ndarray:
+    """The optimiser's first input u(k) at every step (steps, 2) [m/s], read from the
+    plan it returned (xi(k+1) = xi(k) + tau u(k)); the previous plan's on steps without
+    an answer. What the command limiter got, before it limited it."""
+    xi = result.log["predicted"]
+    return (xi[:, 1] - xi[:, 0]) / result.scenario.controller.tau
