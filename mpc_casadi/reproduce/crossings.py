@@ -30,7 +30,7 @@ OPPOSITE = Variant("opposite_anchor", "thesis_5_7_opposite", {})
 THESIS_DS_5_5, THESIS_DS = 0.5, 1.0
 SETUP = ("shipped file: N = 20, S = 9.67 I; reference from (0, 0) at 45 degrees, 0.36 m/s, "
          "robot 0.4 m, pedestrians 0.3 m, safety 0.3 m: our d_s = 1.0 m centre to centre "
-         "(reconstructed)")
+         "(reconstructed); epsilon = 0.2 m, a_max = 0.5 m/s^2 chosen")
 
 
 def snapshot(number: int, caption: str, done: Done, step: int) -> FigurePlan:

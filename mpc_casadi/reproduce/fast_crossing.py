@@ -47,7 +47,8 @@ ANCHOR = Variant("fast_anchor", SHIPPED, {})
 #: The thesis sees the pedestrian at t = 20.4 s (p. 79) and collides at t = 30 s (p. 81).
 SEEN, CONTACT = 20.4, 30.0
 SETUP = ("shipped file, anchor points off: N = 20, S = 9.67 I; reference from (0, 0) at 45 "
-         "degrees, 0.36 m/s, robot 0.4 m, pedestrian 0.3 m (reconstructed); sensor 10 m")
+         "degrees, 0.36 m/s, robot 0.4 m, pedestrian 0.3 m (reconstructed); epsilon = 0.2 "
+         "m, a_max = 0.5 m/s^2 chosen; sensor 10 m")
 #: A slack above this is in use.
 SLACK_USED = 1e-6
 

@@ -17,8 +17,11 @@ from typing import Any
 import numpy as np
 
 from ..bench.avoidance import scenario_dir
+from ..bench.velocity import Shadow
+from ..control.backends import MpcBackend, make_backend
+from ..problem.structure import MpcSettings, StepData, StepResult
 from ..report.output import write_run
-from ..sim.adapters import build_controller
+from ..sim.adapters import build_controller, structure
 from ..sim.config import Scenario, load_scenario, scenario_from_dict
 from ..sim.loop import RunResult, run
 
@@ -34,6 +37,11 @@ class Variant:
     changes: Mapping[str, Any]
     """Settings changed, as in a scenario file: ``{"controller": {"solver": "ipopt"}}``;
     a mapping is merged into the file's, anything else replaces it."""
+    shadows: tuple[Variant, ...] = ()
+    """Runs whose solvers also solve every problem of this one, timed on the same data
+    (``bench/velocity.py``'s ``Shadow``): loop-time ratios measured in one run. Their
+    times are the log's ``shadow_time_<label>`` (and ``shadow_time_driver``), one per
+    solve; this run's own loop times then include theirs."""
 
     def build(self) -> Scenario:
         base = load_scenario(scenario_dir() / f"{self.scenario}.yaml")
@@ -63,8 +71,31 @@ def simulate(variant: Variant, cache_dir: Path | None, notify: Callable[[str], N
     gets the backend's one-liners (a solver compiled, or the compiled backend
     unavailable)."""
     scenario = variant.build()
-    controller = build_controller(scenario, cache_dir=cache_dir, notify=notify)
-    return run(scenario, controller, progress=progress)
+    if not variant.shadows:
+        controller = build_controller(scenario, cache_dir=cache_dir, notify=notify)
+        return run(scenario, controller, progress=progress)
+    shadow = Shadow(_backend(scenario, cache_dir, notify),
+                    {v.label: _backend(v.build(), cache_dir, notify) for v in variant.shadows})
+    result = run(scenario, build_controller(scenario, backend=shadow), progress=progress)
+    result.log.update({f"shadow_time_{k}": np.asarray(v) for k, v in shadow.times.items()})
+    return result
+
+
+class _NoPlanes:
+    """A backend solving each problem with every half-plane slot inactive: the problem of
+    a run without position constraints, at another run's states."""
+
+    def __init__(self, backend: MpcBackend):
+        self.backend, self.structure = backend, backend.structure
+
+    def solve(self, settings: MpcSettings, data: StepData) -> StepResult:
+        return self.backend.solve(settings, dataclasses.replace(
+            data, h=np.zeros_like(data.h), l=np.ones_like(data.l), dl=np.zeros_like(data.dl)))
+
+
+def _backend(scenario: Scenario, cache_dir: Path | None, notify) -> MpcBackend:
+    backend = make_backend(structure(scenario), scenario.controller.backend, cache_dir, notify)
+    return _NoPlanes(backend) if scenario.avoidance.position_constraints == "none" else backend
 
 
 def save(result: RunResult, runs_dir: Path) -> dict:

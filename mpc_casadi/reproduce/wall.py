@@ -41,9 +41,9 @@ SHIPPED_GOALS = ((4.0, -0.6), (8.0, 0.5))
 GOALS = ((7.84, -0.6), (15.68, 0.5))
 #: The thesis's loop period [s].
 PERIOD = 0.2
-#: "Significantly" slower: at least this ratio of medians.
+#: "Significantly" slower: at least this ratio.
 SIGNIFICANT = 2.0
-#: "Similar" loop times: medians within this factor of each other.
+#: "Similar" loop times: within this factor of each other.
 SIMILAR = 1.5
 #: A loop time profile "exceeds" the period when this share of its steps do; fewer are
 #: one-off preemptions on a shared machine.
@@ -67,10 +67,15 @@ LINEAR_DUAL = _wall("wall_linear_dual", "none", True, True, "daqp")
 LINEAR_DUAL_SHIPPED = _wall("wall_linear_dual_shipped_goals", "none", True, True, "daqp",
                             SHIPPED_GOALS)
 WHEELS = _wall("wall_wheels_dual", "linear", True, True, "daqp")
+#: The first run again, every step's problem also solved by the other runs' solvers:
+#: loop-time ratios on the same problems, in one run (its own loop times are not used).
+SAME_PROBLEMS = Variant("wall_same_problems", SHIPPED, QUADRATIC_LINEAR.changes,
+                        (QUADRATIC_ONLY, LINEAR_BARRIER, LINEAR_DUAL, WHEELS))
 
-SETUP = ("N = 15, S = 43 I, Q = I, R = 5 I, tau = 0.2 s, wall at y = -1.5 (thesis); goals "
-         f"{GOALS[0]}, {GOALS[1]} and start (0, 0, 0) reconstructed; our t = 0 is the "
-         "thesis's t = 9.1 s")
+SETUP = ("N = 15, S = 43 I, Q = I, R = 5 I, tau = 0.2 s, v_max = 0.55 m/s, r_wheel = 0.36 m, "
+         "d = 0.65 m, wall at y = -1.5 (thesis); goals "
+         f"{GOALS[0]}, {GOALS[1]} and start (0, 0, 0) reconstructed; epsilon = 0.2 m, "
+         "a_max = 0.5 m/s^2, robot radius 0.4 m chosen; our t = 0 is the thesis's t = 9.1 s")
 
 
 def _ms(x: float | None) -> str:
@@ -101,6 +106,22 @@ def near_goal_ratio(result: RunResult) -> tuple[float, int, int]:
     if not len(a) or not len(b):
         return float("nan"), len(a), len(b)
     return float(np.median(a) / np.median(b)), len(a), len(b)
+
+
+def same_problems(done: Mapping[str, Done], a: Variant, b: Variant) -> float:
+    """Median over the steps of :data:`SAME_PROBLEMS` of a's solve time over b's, both on
+    that step's problem (failed solves left out)."""
+    log = done[SAME_PROBLEMS.label].result.log
+
+    def times(v: Variant) -> np.ndarray:
+        return log["shadow_time_" + ("driver" if v is QUADRATIC_LINEAR else v.label)]
+
+    ta, tb = times(a), times(b)
+    ok = np.isfinite(ta) & np.isfinite(tb)
+    return float(np.median(ta[ok] / tb[ok])) if ok.any() else float("nan")
+
+
+SAME = "solve time on the same problems, median ratio per step (one run)"
 
 
 def _over_period(result: RunResult) -> int:
@@ -137,12 +158,12 @@ def _figures(done: Done, first: int, label: str, asked: bool = False) -> list[Fi
 
 
 def _quadratic_linear(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
-    d, w, lb = (done[v.label] for v in (QUADRATIC_LINEAR, WHEELS, LINEAR_BARRIER))
+    d = done[QUADRATIC_LINEAR.label]
     s = d.summary
     arrival = None if s["time_to_goal"] is None else START + s["time_to_goal"]
     speed = _speed_ratio(d.result, d.result.log["u"])
-    slower = s["loop_time_ms"]["median"] / w.summary["loop_time_ms"]["median"]
-    same_solver = s["loop_time_ms"]["median"] / lb.summary["loop_time_ms"]["median"]
+    slower = same_problems(done, QUADRATIC_LINEAR, WHEELS)
+    same_solver = same_problems(done, QUADRATIC_LINEAR, LINEAR_BARRIER)
     claims = (
         Claim("\"the robot started moving at t = 9.1 s\" and \"reached the final position "
               "at t = 45 s\" (Fig. 5.1-5.3, pp. 63-64)",
@@ -155,9 +176,9 @@ def _quadratic_linear(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
         Claim("\"the computational time increases significantly with nonlinear "
               "constraints\" (Fig. 5.5, p. 65)",
               f"loop time median {_ms(s['loop_time_ms']['median'])}, p99 "
-              f"{_ms(s['loop_time_ms']['p99'])}: {slower:.1f} times the wheel-speed run "
-              f"with DAQP (Fig. 5.18), {same_solver:.2f} times IPOPT without the quadratic "
-              "constraint (Fig. 5.13)", slower >= SIGNIFICANT,
+              f"{_ms(s['loop_time_ms']['p99'])}; {SAME}: {slower:.1f} times DAQP with the "
+              f"wheel-speed constraints (Fig. 5.18), {same_solver:.2f} times IPOPT without "
+              "the quadratic constraint (Fig. 5.13)", slower >= SIGNIFICANT,
               "the quadratic run is not much slower than the linear one."),
         Claim("the wall at y = -1.5 is respected (p. 63)",
               f"min wall clearance {s['min_wall_clearance']:.3f} m",
@@ -177,6 +198,7 @@ def _quadratic_only(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
     first = float(np.linalg.norm(d.result.log["u"][0]) / v_max)
     boxed = float(np.linalg.norm(full.result.log["u"][0]) / v_max)
     over, steps = _over_period(d.result), d.result.steps
+    lower = same_problems(done, QUADRATIC_ONLY, QUADRATIC_LINEAR)
     claims = (
         Claim("\"due to the absence of velocity variation constraints, the robot started "
               "moving at the maximum allowed velocity\" (Fig. 5.8, p. 67)",
@@ -192,8 +214,8 @@ def _quadratic_only(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
         Claim("\"it does not reach the levels obtained in the original simulation\" "
               "(Fig. 5.9 against Fig. 5.5, p. 67)",
               f"median {_ms(s['loop_time_ms']['median'])} against "
-              f"{_ms(full.summary['loop_time_ms']['median'])} (Fig. 5.5)",
-              s["loop_time_ms"]["median"] < full.summary["loop_time_ms"]["median"],
+              f"{_ms(full.summary['loop_time_ms']['median'])} (Fig. 5.5); {SAME}: {lower:.2f}",
+              lower < 1,
               "the run without linear constraints is not faster."),
     )
     row = Row("5.3-b", "quadratic constraints only, IPOPT for BARRIER",
@@ -205,11 +227,12 @@ def _quadratic_only(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
 def _linear_barrier(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
     d, full = done[LINEAR_BARRIER.label], done[QUADRATIC_LINEAR.label]
     s = d.summary
-    ratio = s["loop_time_ms"]["median"] / full.summary["loop_time_ms"]["median"]
+    ratio = same_problems(done, LINEAR_BARRIER, QUADRATIC_LINEAR)
     claims = (
         Claim("\"the loop time profile has shown a behaviour similar to the one obtained in "
               "the original simulation case\" (Fig. 5.13, p. 70)",
-              f"median {_ms(s['loop_time_ms']['median'])}, {ratio:.2f} times Fig. 5.5's",
+              f"median {_ms(s['loop_time_ms']['median'])} against "
+              f"{_ms(full.summary['loop_time_ms']['median'])} (Fig. 5.5); {SAME}: {ratio:.2f}",
               1 / SIMILAR <= ratio <= SIMILAR, "the loop times are not alike."),
         _goal_claim(d, "Fig. 5.10-5.11, pp. 68-69"),
     )
@@ -307,7 +330,7 @@ def _near_goal(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
 def _wheels(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
     d, plain = done[WHEELS.label], done[LINEAR_DUAL.label]
     s = d.summary
-    ratio = s["loop_time_ms"]["median"] / plain.summary["loop_time_ms"]["median"]
+    ratio = same_problems(done, WHEELS, LINEAR_DUAL)
     claims = (
         Claim("the wheel-speed constraints (Eq. 5.10) \"have shown to behave correctly\" "
               "(Fig. 5.18, p. 74)",
@@ -317,9 +340,10 @@ def _wheels(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
               s["max_wheel_speed_ratio"] <= 1 + 1e-6 and s["min_wall_clearance"] >= 0,
               "a wheel exceeded its bound."),
         Claim("\"Due to the linearity of these constraints, computational time is not "
-              "affected\" (p. 73)",
-              f"median {_ms(s['loop_time_ms']['median'])}, {ratio:.2f} times the DAQP run "
-              "without them (Fig. 5.17)", ratio <= SIMILAR,
+              "affected\" (pp. 73-74)",
+              f"median {_ms(s['loop_time_ms']['median'])} against "
+              f"{_ms(plain.summary['loop_time_ms']['median'])} without them (Fig. 5.17); "
+              f"{SAME}: {ratio:.2f}", ratio <= SIMILAR,
               "the wheel rows made the step much slower."),
     )
     row = Row("5.4", "linear wheel-speed constraints, DAQP", "Fig. 5.18, pp. 73-74",
@@ -332,11 +356,11 @@ def _wheels(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
 
 
 EXPERIMENTS = (
-    Experiment("5.3-a", (QUADRATIC_LINEAR, WHEELS, LINEAR_BARRIER), _quadratic_linear),
-    Experiment("5.3-b", (QUADRATIC_ONLY, QUADRATIC_LINEAR), _quadratic_only),
-    Experiment("5.3-c", (LINEAR_BARRIER, QUADRATIC_LINEAR), _linear_barrier),
+    Experiment("5.3-a", (QUADRATIC_LINEAR, SAME_PROBLEMS), _quadratic_linear),
+    Experiment("5.3-b", (QUADRATIC_ONLY, QUADRATIC_LINEAR, SAME_PROBLEMS), _quadratic_only),
+    Experiment("5.3-c", (LINEAR_BARRIER, QUADRATIC_LINEAR, SAME_PROBLEMS), _linear_barrier),
     Experiment("5.3-d", (LINEAR_DUAL, LINEAR_DUAL_SHIPPED), _linear_dual),
     Experiment("5.3-e", (QUADRATIC_LINEAR, QUADRATIC_ONLY, LINEAR_BARRIER, LINEAR_DUAL,
                          WHEELS), _near_goal),
-    Experiment("5.4", (WHEELS, LINEAR_DUAL), _wheels),
+    Experiment("5.4", (WHEELS, LINEAR_DUAL, SAME_PROBLEMS), _wheels),
 )
