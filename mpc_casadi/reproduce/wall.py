@@ -176,9 +176,10 @@ def _quadratic_linear(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
         Claim("\"the computational time increases significantly with nonlinear "
               "constraints\" (Fig. 5.5, p. 65)",
               f"loop time median {_ms(s['loop_time_ms']['median'])}, p99 "
-              f"{_ms(s['loop_time_ms']['p99'])}; {SAME}: {slower:.1f} times DAQP with the "
-              f"wheel-speed constraints (Fig. 5.18), {same_solver:.2f} times IPOPT without "
-              "the quadratic constraint (Fig. 5.13)", slower >= SIGNIFICANT,
+              f"{_ms(s['loop_time_ms']['p99'])} (IPOPT in-process, casadi.Opti); {SAME}: "
+              f"{slower:.0f} times DAQP (generated C, hot-started) with the wheel-speed "
+              f"constraints (Fig. 5.18), {same_solver:.2f} times IPOPT without the "
+              "quadratic constraint (Fig. 5.13)", slower >= SIGNIFICANT,
               "the quadratic run is not much slower than the linear one."),
         Claim("the wall at y = -1.5 is respected (p. 63)",
               f"min wall clearance {s['min_wall_clearance']:.3f} m",
@@ -292,6 +293,9 @@ def _linear_dual(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
 
 #: Fewer steps than this on either side make no median worth comparing.
 FEW = 10
+#: Loop times "rise" near the goal when their median there is at least this many times
+#: the median elsewhere (a rise the thesis's plots would show).
+RISE = 1.25
 
 
 def _near_goal(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
@@ -305,21 +309,24 @@ def _near_goal(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
     barrier = [r for name, r in usable.items() if "IPOPT" in name]
     dual = [r for name, r in usable.items() if "DAQP" in name]
     some = done[QUADRATIC_LINEAR.label].result
+    rises = bool(barrier) and all(r >= RISE for r in barrier + dual)
     claims = (
         Claim("\"higher loop times occur when the robot is close to the goal considered in "
               "the current prediction horizon\" (Fig. 5.14 and 5.17, p. 73)",
               "median loop time with the goal within the horizon's reach (N tau v_max = "
               f"{reach(some):.2f} m) over the median without, steps the MPC answered: {text}",
-              bool(barrier) and all(r > 1.1 for r in barrier + dual),
-              "Our steps are not slower with the goal within reach (ratios above): the "
-              "rise is no property of this MPC problem; the thesis's CPLEX in its ROS "
-              "loop cannot be run here to tell what caused it."),
+              rises,
+              f"Our steps are not slower with the goal within reach (ratios above; a rise "
+              f"would be {RISE:g} or more): the rise is no property of this MPC problem; "
+              "the thesis's CPLEX in its ROS loop cannot be run here to tell what caused "
+              "it."),
         Claim("\"That effect is more evident in the cases where the BARRIER solver has been "
               "used\" (Fig. 5.2, 5.10 against 5.5, 5.9, 5.13, p. 73)",
               f"IPOPT mean ratio {np.mean(barrier) if barrier else float('nan'):.2f}, DAQP "
               f"{np.mean(dual) if dual else float('nan'):.2f}",
-              bool(barrier) and bool(dual) and float(np.mean(barrier)) > float(np.mean(dual)),
-              "With IPOPT the ratio is no larger than with DAQP."),
+              rises and bool(dual) and float(np.mean(barrier)) > float(np.mean(dual)),
+              "The DAQP runs rise as much." if rises else
+              "With no rise there is none to be more evident."),
     )
     row = Row("5.3-e", "loop time near the current goal", "Fig. 5.5, 5.9, 5.13, 5.17, p. 73",
               SETUP + f"; runs with fewer than {FEW} steps on either side not compared",
