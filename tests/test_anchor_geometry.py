@@ -157,6 +157,7 @@ def test_required_velocity_band_is_the_first_point_time_window(angle, speed, x_c
         inside = t_in - margin < t_arr < t_out
         if min(abs(t_arr - (t_in - margin)), abs(t_arr - t_out)) < 1e-6:
             continue  # on the boundary
-        assert np.isclose(rv.v_r, rv.s_c / parts.t_c[row])
+        # t_c = 0 (the first point on the back line) divides by TINY, as the code does
+        assert np.isclose(rv.v_r, rv.s_c / max(parts.t_c[row], g.TINY))
         assert np.isclose(rv.s_c, v_ref * tau * k_c)
         assert (rv.v_lo < rv.v_r < rv.v_hi) == inside
