@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import re
 
+import numpy as np
 import pytest
 
 from mpc_casadi.cli import main
@@ -51,6 +52,10 @@ def test_the_row_says_what_the_summary_of_the_same_run_says(crossing):
     else:
         assert verdict.startswith("differs: ")
     assert ours.count("(holds)") + ours.count("(does not hold)") == 3
+    log = np.load(out / "runs" / "crossing_anchor" / "log.npz")
+    cpu = log["loop_cpu_time"]  # each step's CPU time, beside its wall-clock loop time
+    assert cpu.shape == log["loop_time"].shape == (summary["steps"],)
+    assert np.all(np.isfinite(cpu)) and np.all(cpu >= 0) and cpu.sum() > 0
 
 
 def test_an_unknown_experiment_is_one_line_naming_the_known_ones(tmp_path, capsys):

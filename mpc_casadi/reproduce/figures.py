@@ -91,11 +91,16 @@ def velocity(result: RunResult, asked: bool = False) -> Callable[[Axes], None]:
 
 
 def loop_time(result: RunResult, near: np.ndarray | None = None) -> Callable[[Axes], None]:
-    """Loop time per step against tau = 0.2 s; ``near`` (steps,) shades the steps whose
-    current goal is within the horizon's reach."""
+    """Loop time per step (wall clock) and its CPU time (``loop_cpu_time``, when the log
+    has it) against tau = 0.2 s; ``near`` (steps,) shades the steps whose current goal is
+    within the horizon's reach."""
 
     def draw(ax: Axes) -> None:
         plot_loop_time(result, ax)
+        if "loop_cpu_time" in result.log and result.steps:
+            ax.semilogy(result.log["t"], result.log["loop_cpu_time"] * 1e3, ".", ms=3,
+                        color="tab:gray", label="CPU time")
+            ax.legend(fontsize="small")
         if near is not None and result.steps:
             t = result.log["t"]
             ax.fill_between(t, 0, 1, where=near[: len(t)], color="tab:green", alpha=0.12,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -69,16 +70,40 @@ def simulate(variant: Variant, cache_dir: Path | None, notify: Callable[[str], N
              progress: Callable[[int, int], None] | None = None) -> RunResult:
     """The variant's closed loop; a failure mid-run is the result's ``error``. ``notify``
     gets the backend's one-liners (a solver compiled, or the compiled backend
-    unavailable)."""
+    unavailable). The log also holds ``loop_cpu_time``: the CPU time of each controller
+    step [s], which other jobs on the machine do not inflate as they do ``loop_time``."""
     scenario = variant.build()
-    if not variant.shadows:
-        controller = build_controller(scenario, cache_dir=cache_dir, notify=notify)
-        return run(scenario, controller, progress=progress)
-    shadow = Shadow(_backend(scenario, cache_dir, notify),
-                    {v.label: _backend(v.build(), cache_dir, notify) for v in variant.shadows})
-    result = run(scenario, build_controller(scenario, backend=shadow), progress=progress)
-    result.log.update({f"shadow_time_{k}": np.asarray(v) for k, v in shadow.times.items()})
+    shadow = None
+    if variant.shadows:
+        shadow = Shadow(_backend(scenario, cache_dir, notify),
+                        {v.label: _backend(v.build(), cache_dir, notify)
+                         for v in variant.shadows})
+    controller = _CpuTimed(build_controller(scenario, backend=shadow, cache_dir=cache_dir,
+                                            notify=notify))
+    result = run(scenario, controller, progress=progress)
+    result.log["loop_cpu_time"] = np.asarray(controller.cpu[: result.steps], float)
+    if shadow is not None:
+        result.log.update({f"shadow_time_{k}": np.asarray(v) for k, v in shadow.times.items()})
     return result
+
+
+class _CpuTimed:
+    """A controller whose every step's CPU time (this process's) is kept in ``cpu`` [s]."""
+
+    def __init__(self, controller):
+        self.controller, self.cpu = controller, []
+
+    def __getattr__(self, name: str):
+        if name == "controller":  # not set yet (a copy being made)
+            raise AttributeError(name)
+        return getattr(self.controller, name)
+
+    def step(self, *args, **kwargs):
+        start = time.process_time()
+        try:
+            return self.controller.step(*args, **kwargs)
+        finally:
+            self.cpu.append(time.process_time() - start)
 
 
 class _NoPlanes:

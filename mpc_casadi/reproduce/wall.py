@@ -97,11 +97,12 @@ def goal_within_reach(result: RunResult) -> np.ndarray:
 
 
 def near_goal_ratio(result: RunResult) -> tuple[float, int, int]:
-    """Median loop time with the goal within reach over the median without, over the
-    steps the MPC answered (a recovery or a fallback is another problem); and the counts."""
+    """Median CPU time of a step with the goal within reach over the median without, over
+    the steps the MPC answered (a recovery or a fallback is another problem); and the
+    counts."""
     solved = result.log["outcome"] == Outcome.SOLVED
     near = goal_within_reach(result)
-    lt = result.log["loop_time"]
+    lt = result.log["loop_cpu_time"]
     a, b = lt[solved & near], lt[solved & ~near]
     if not len(a) or not len(b):
         return float("nan"), len(a), len(b)
@@ -125,8 +126,19 @@ SAME = "solve time on the same problems, median ratio per step (one run)"
 
 
 def _over_period(result: RunResult) -> int:
-    """Steps whose loop time exceeded the thesis's 0.2 s period."""
-    return int(np.sum(result.log["loop_time"] > PERIOD))
+    """Steps whose CPU time exceeded the thesis's 0.2 s period."""
+    return int(np.sum(result.log["loop_cpu_time"] > PERIOD))
+
+
+def _times(d: Done) -> str:
+    """A run's step times: CPU time, what the step costs, and the wall clock's loop time,
+    which other jobs on a shared machine inflate."""
+    cpu = d.result.log["loop_cpu_time"] * 1e3
+    wall = d.summary["loop_time_ms"]
+    return (f"CPU time per step median {np.median(cpu):.1f} ms, p99 "
+            f"{np.percentile(cpu, 99):.1f} ms, max {cpu.max():.1f} ms; {_over_period(d.result)} "
+            f"of {d.result.steps} steps over 0.2 s (loop time, wall clock: median "
+            f"{_ms(wall['median'])}, p99 {_ms(wall['p99'])}, max {_ms(wall['max'])})")
 
 
 def _speed_ratio(result: RunResult, u: np.ndarray) -> float:
@@ -153,7 +165,8 @@ def _figures(done: Done, first: int, label: str, asked: bool = False) -> list[Fi
                    else "thesis clock"),
         FigurePlan(first + 3, "loop_time", f"{label}: loop time", fig.loop_time(
             r, goal_within_reach(r)), run, counterpart="ms on a log scale against tau = "
-            "0.2 s (the thesis: s, linear); shaded: the goal within the horizon's reach"),
+            "0.2 s (the thesis: s, linear); wall clock and CPU time; shaded: the goal within "
+            "the horizon's reach"),
     ]
 
 
@@ -175,8 +188,7 @@ def _quadratic_linear(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
               "||v_P|| exceeded v_max."),
         Claim("\"the computational time increases significantly with nonlinear "
               "constraints\" (Fig. 5.5, p. 65)",
-              f"loop time median {_ms(s['loop_time_ms']['median'])}, p99 "
-              f"{_ms(s['loop_time_ms']['p99'])} (IPOPT in-process, casadi.Opti); {SAME}: "
+              f"IPOPT in-process (casadi.Opti): {_times(d)}; {SAME}: "
               f"{slower:.0f} times DAQP (generated C, hot-started) with the wheel-speed "
               f"constraints (Fig. 5.18), {same_solver:.2f} times IPOPT without the "
               "quadratic constraint (Fig. 5.13)", slower >= SIGNIFICANT,
@@ -199,6 +211,7 @@ def _quadratic_only(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
     first = float(np.linalg.norm(d.result.log["u"][0]) / v_max)
     boxed = float(np.linalg.norm(full.result.log["u"][0]) / v_max)
     over, steps = _over_period(d.result), d.result.steps
+    cpu = d.result.log["loop_cpu_time"] * 1e3
     lower = same_problems(done, QUADRATIC_ONLY, QUADRATIC_LINEAR)
     claims = (
         Claim("\"due to the absence of velocity variation constraints, the robot started "
@@ -207,9 +220,8 @@ def _quadratic_only(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
               f"Fig. 5.4: {boxed:.3f} v_max)", first >= 0.9,
               "the first command is held below full speed."),
         Claim("the loop time \"exceeds the loop time limit of 0.2 s\" (Fig. 5.9, p. 67)",
-              f"{over} of {steps} steps over 0.2 s; p99 {_ms(s['loop_time_ms']['p99'])}, max "
-              f"{_ms(s['loop_time_ms']['max'])}", over >= max(1, OFTEN * steps),
-              f"Our IPOPT steps take {_ms(s['loop_time_ms']['p99'])} (p99), far inside "
+              _times(d), over >= max(1, OFTEN * steps),
+              f"Our IPOPT steps take {np.percentile(cpu, 99):.1f} ms of CPU (p99), far inside "
               "0.2 s: the thesis's CPLEX BARRIER in its ROS loop on a 2013 laptop was far "
               "slower."),
         Claim("\"it does not reach the levels obtained in the original simulation\" "
@@ -264,7 +276,6 @@ def _goal_claim(d: Done, where: str, shipped: Done | None = None) -> Claim:
 
 def _linear_dual(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
     d, shipped = done[LINEAR_DUAL.label], done[LINEAR_DUAL_SHIPPED.label]
-    s = d.summary
     sent = _speed_ratio(d.result, d.result.log["u"])
     asked = _speed_ratio(d.result, asked_inputs(d.result))
     over = _over_period(d.result)
@@ -279,9 +290,7 @@ def _linear_dual(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
         Claim("\"the loop time profile ... has not shown significant variation, except for "
               "one iteration that required 0.3 s instead of the default tau_s = 0.2 s\" "
               "(Fig. 5.17, p. 72)",
-              f"median {_ms(s['loop_time_ms']['median'])}, p99 "
-              f"{_ms(s['loop_time_ms']['p99'])}, max {_ms(s['loop_time_ms']['max'])}; "
-              f"{over} steps over 0.2 s", over <= max(1, OFTEN * d.result.steps),
+              _times(d), over <= max(1, OFTEN * d.result.steps),
               "more than one step exceeded 0.2 s."),
         _goal_claim(d, "Fig. 5.14-5.15, p. 71", shipped),
     )
@@ -313,7 +322,8 @@ def _near_goal(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
     claims = (
         Claim("\"higher loop times occur when the robot is close to the goal considered in "
               "the current prediction horizon\" (Fig. 5.14 and 5.17, p. 73)",
-              "median loop time with the goal within the horizon's reach (N tau v_max = "
+              "median CPU time of a step with the goal within the horizon's reach (N tau "
+              "v_max = "
               f"{reach(some):.2f} m) over the median without, steps the MPC answered: {text}",
               rises,
               f"Our steps are not slower with the goal within reach (ratios above; a rise "
