@@ -25,11 +25,11 @@ import numpy as np
 from ..base.geometry import norm, polyline_samples, segment_segment_distance
 from .anchor_point import AnchorKind, LocalFrame, get_anchor_point, get_avoidance_trajectory
 from .collision import (
-    CorridorPoints,
     ObstacleFrame,
     Partitions,
     first_collision,
     partitions,
+    projected,
     required_velocity,
 )
 from .effective import effective_obstacles, leave_to_mpc
@@ -156,16 +156,20 @@ class _Working:
     """T_ref index of each sample, -1 for new samples."""
     ref_points: list[tuple[int, np.ndarray]]
     """(index, position) of the reference points: robot, anchor and merging points."""
-    corridor: CorridorPoints
-    """Points of traj inside some obstacle's corridor."""
+    proj: np.ndarray
+    """Coordinates of traj in every obstacle's frame (:func:`.collision.projected`)."""
+    inside: np.ndarray
+    """Points of traj in each obstacle's corridor (:func:`.collision.projected`)."""
 
 
 # The named steps of Algorithm 2 ----------------------------------------------------
 
-def get_potential_collision(corridor: CorridorPoints, frame: ObstacleFrame,
+def get_potential_collision(proj: np.ndarray, inside: np.ndarray, frame: ObstacleFrame,
                             params: AnchorParams) -> tuple[Partitions, int | None]:
-    """Partitions of a trajectory and the row of the first one to avoid (Eq. 4.19-4.23)."""
-    parts = partitions(corridor, frame, params.tau, params.margin_before, params.margin_after)
+    """Partitions of a trajectory (its :func:`.collision.projected` points) and the row of
+    the first one to avoid (Eq. 4.19-4.23)."""
+    parts = partitions(proj, inside, frame, params.tau, params.margin_before,
+                       params.margin_after)
     return parts, first_collision(parts)
 
 
@@ -206,8 +210,9 @@ def merge_avoidance_trajectory(work: _Working, i_ref: int, corners: np.ndarray, 
     """Replace T_new[i_ref:k_f] by T_A sampled; return the new (anchor, P_f) indices."""
     samples, at_corner = polyline_samples(corners, spacing)
     new_len = len(samples)
-    work.corridor = work.corridor.spliced(i_ref, k_f, CorridorPoints.of(samples, frame, i_ref),
-                                          new_len)
+    proj, inside = projected(samples, frame)
+    work.proj = np.concatenate([work.proj[:i_ref], proj, work.proj[k_f:]])
+    work.inside = np.concatenate([work.inside[:i_ref], inside, work.inside[k_f:]])
     work.traj = np.concatenate([work.traj[:i_ref], samples, work.traj[k_f:]])
     work.origin = np.concatenate([work.origin[:i_ref], np.full(new_len, -1),
                                   work.origin[k_f:]])
@@ -274,13 +279,13 @@ def modify_trajectory(t_ref: np.ndarray, robot_position: np.ndarray, obstacles: 
                              t_ref[-1], params.extra_radius)
     frame = ObstacleFrame.from_array(obstacles, params.extra_radius, min_speed=0.0)
     work = _Working(t_ref.copy(), np.arange(len(t_ref)), [(0, robot)],
-                    CorridorPoints.of(t_ref, frame))
+                    *projected(t_ref, frame))
     avoidances: list[Avoidance] = []
     rejected: list[int] = []
     done: set[int] = set()
     stop = StopReason.NO_COLLISION
     for _ in range(len(frame) + 1):  # each pass adds an obstacle to `done` or stops
-        parts, row = get_potential_collision(work.corridor, frame, params)
+        parts, row = get_potential_collision(work.proj, work.inside, frame, params)
         if row is None:
             stop = StopReason.NO_COLLISION
             break

@@ -61,6 +61,8 @@ class ObstacleFrame:
     """Projections of the centres on the axes (2n,)."""
     corridor: np.ndarray
     """Half-width of the open corridor between l_s and l_f; -1 if ignored (n,)."""
+    speed_safe: np.ndarray
+    """||V_o||, at least TINY (n,) [m/s]: what times divide by."""
 
     @classmethod
     def from_array(cls, obstacles: np.ndarray, extra_radius: float,
@@ -85,14 +87,11 @@ class ObstacleFrame:
         axes = np.concatenate([n, e]).T
         offset = np.concatenate([(n * p_o).sum(axis=1), (e * p_o).sum(axis=1)])
         corridor = np.where(moving, d_s - CONTACT_TOL, -1.0)
-        return cls(p_o, e, n, speed, d_s, moving, axes, offset, corridor)
+        return cls(p_o, e, n, speed, d_s, moving, axes, offset, corridor,
+                   np.maximum(speed, TINY))
 
     def __len__(self) -> int:
         return len(self.speed)
-
-    @property
-    def speed_safe(self) -> np.ndarray:
-        return np.maximum(self.speed, TINY)
 
     @property
     def p_b(self) -> np.ndarray:
@@ -124,65 +123,31 @@ def _empty() -> Partitions:
     return Partitions(i, i, i, np.zeros(0), np.zeros(0, bool))
 
 
-@dataclass(frozen=True)
-class CorridorPoints:
-    """The points of a trajectory inside some obstacle's corridor (first line of Eq. 4.19,
-    and in front of l_b), sorted by obstacle then index.
-
-    Kept separately from the partitions because it does not depend on time: when
-    Algorithm 2 splices an avoidance trajectory in, only the new samples are projected
-    (:meth:`spliced`), and the partitions are recomputed from these few points.
-    """
-
-    index: np.ndarray
-    """Trajectory index of each point."""
-    obstacle: np.ndarray
-    """Obstacle index j."""
-    lat: np.ndarray
-    """Signed distance to the obstacle's line of motion l_v [m]."""
-    lon: np.ndarray
-    """Coordinate along V_o from the obstacle's centre [m]."""
-
-    @classmethod
-    def of(cls, traj: np.ndarray, frame: ObstacleFrame, offset: int = 0) -> CorridorPoints:
-        traj = np.asarray(traj, dtype=float)
-        n_obs = len(frame)
-        if n_obs == 0 or len(traj) == 0:
-            i = np.zeros(0, int)
-            return cls(i, i, np.zeros(0), np.zeros(0))
-        # Lateral and longitudinal coordinates for every obstacle, (K, 2n), in one product.
-        proj = traj @ frame.axes
-        proj -= frame.axes_offset
-        lat, lon = proj[:, :n_obs], proj[:, n_obs:]
-        # Strictly between l_s and l_f (a leg along l_s or l_f only touches E); ignored
-        # obstacles have a negative corridor half-width.
-        mask = np.abs(lat) < frame.corridor
-        mask &= lon >= -frame.d_s
-        obs, pts = np.nonzero(mask.T)  # sorted by obstacle, then index
-        return cls(pts + offset, obs, lat[pts, obs], lon[pts, obs])
-
-    def spliced(self, start: int, stop: int, new: CorridorPoints, new_len: int
-                ) -> CorridorPoints:
-        """After trajectory[start:stop] is replaced by ``new_len`` samples whose corridor
-        points are ``new`` (indexed from ``start``)."""
-        keep = (self.index < start) | (self.index >= stop)
-        shift = start + new_len - stop
-        index = np.concatenate([np.where(self.index[keep] >= stop, self.index[keep] + shift,
-                                         self.index[keep]), new.index])
-        obstacle = np.concatenate([self.obstacle[keep], new.obstacle])
-        order = np.argsort(obstacle * (int(index.max(initial=0)) + 1) + index, kind="stable")
-        return CorridorPoints(index[order], obstacle[order],
-                              np.concatenate([self.lat[keep], new.lat])[order],
-                              np.concatenate([self.lon[keep], new.lon])[order])
+def projected(traj: np.ndarray, frame: ObstacleFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Where each point of ``traj`` (K, 2) lies for every obstacle: (coordinates (K, 2n),
+    inside (K, n)). The coordinates are the signed distance to the obstacle's line of
+    motion l_v, then the coordinate along V_o from its centre [m]; inside: strictly
+    between l_s and l_f (a leg along l_s or l_f only touches E) and in front of l_b
+    (first line of Eq. 4.19; ignored obstacles have a negative corridor half-width).
+    Neither depends on time: when Algorithm 2 splices an avoidance trajectory in, only
+    the new samples are projected, and spliced in alike."""
+    proj = np.asarray(traj, dtype=float) @ frame.axes
+    proj -= frame.axes_offset
+    n_obs = len(frame)
+    inside = np.abs(proj[:, :n_obs]) < frame.corridor
+    inside &= proj[:, n_obs:] >= -frame.d_s
+    return proj, inside
 
 
-def partitions(points: CorridorPoints, frame: ObstacleFrame, tau: float,
+def partitions(proj: np.ndarray, inside: np.ndarray, frame: ObstacleFrame, tau: float,
                margin_before: float, margin_after: float = 0.0) -> Partitions:
-    """The partitions of the corridor points, point i being reached at time i*tau."""
-    pts, obs = points.index, points.obstacle
+    """The partitions of a trajectory from its :func:`projected` points, point i being
+    reached at time i*tau; sorted by obstacle, then index."""
+    obs, pts = np.nonzero(inside.T)  # sorted by obstacle, then index
     if len(pts) == 0:
         return _empty()
-    lat_m, lon_m = points.lat, points.lon
+    n_obs = len(frame)
+    lat_m, lon_m = proj[pts, obs], proj[pts, obs + n_obs]
     ds_m, sp_m = frame.d_s[obs], frame.speed_safe[obs]
     half = np.sqrt(np.maximum(ds_m * ds_m - lat_m * lat_m, 0.0))
     # Reached (at i*tau) while E covers the point, -half < lon - v t < half, widened by
@@ -193,10 +158,11 @@ def partitions(points: CorridorPoints, frame: ObstacleFrame, tau: float,
 
     new_run = np.empty(len(pts), bool)
     new_run[0] = True
-    np.not_equal(np.diff(pts), 1, out=new_run[1:])
+    np.not_equal(pts[1:] - pts[:-1], 1, out=new_run[1:])
     new_run[1:] |= obs[1:] != obs[:-1]
     first = np.flatnonzero(new_run)
-    last = np.append(first[1:], len(pts))
+    last = np.empty_like(first)
+    last[:-1], last[-1] = first[1:], len(pts)
     suitable = np.logical_or.reduceat(conflict, first)
     t_c = (lon_m[first] + ds_m[first]) / sp_m[first]
     return Partitions(obs[first], pts[first], last - first, t_c, suitable)
@@ -205,7 +171,7 @@ def partitions(points: CorridorPoints, frame: ObstacleFrame, tau: float,
 def potential_collisions(traj: np.ndarray, frame: ObstacleFrame, tau: float,
                          margin_before: float, margin_after: float = 0.0) -> Partitions:
     """All partitions of ``traj`` (K, 2), whose point i is reached at time i*tau."""
-    return partitions(CorridorPoints.of(traj, frame), frame, tau, margin_before, margin_after)
+    return partitions(*projected(traj, frame), frame, tau, margin_before, margin_after)
 
 
 @dataclass(frozen=True)

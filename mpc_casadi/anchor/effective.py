@@ -43,8 +43,13 @@ def reference_directions(t_ref: np.ndarray, points: np.ndarray, fallback: np.nda
     if len(moving) == 0:
         return out
     # the nearest sample that starts a leg of non-zero length
-    d = np.linalg.norm(t_ref[moving][None, :, :] - np.asarray(points)[:, None, :], axis=2)
-    leg = moving[np.argmin(d, axis=1)]
+    points = np.asarray(points, dtype=float)
+    dx = t_ref[moving, 0][None, :] - points[:, 0, None]
+    dy = t_ref[moving, 1][None, :] - points[:, 1, None]
+    dx *= dx
+    dy *= dy
+    dx += dy
+    leg = moving[np.argmin(np.sqrt(dx, out=dx), axis=1)]  # the norm, as np.linalg.norm
     return legs[leg] / length[leg][:, None]
 
 

@@ -8,6 +8,8 @@ Nothing here divides by a norm that may be zero without guarding it: degenerate 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: Norms below this are treated as zero [m or m/s].
@@ -141,15 +143,20 @@ def polyline_samples(corners: np.ndarray, spacing: float) -> tuple[np.ndarray, n
     """
     corners = np.asarray(corners, float).reshape(-1, 2)
     legs = corners[1:] - corners[:-1]
-    seg = np.sqrt(legs[:, 0] ** 2 + legs[:, 1] ** 2)
-    arc = np.zeros(len(corners))
-    np.cumsum(seg, out=arc[1:])
-    total = arc[-1] if len(corners) else 0.0
+    # A few corners: their lengths by scalar arithmetic (the same operations as arrays,
+    # in the same order, so the same numbers), the samples as arrays.
+    arc_list, seg_list, total = [0.0], [], 0.0
+    for dx, dy in legs.tolist():
+        length = math.sqrt(dx * dx + dy * dy)
+        total += length
+        arc_list.append(total)
+        seg_list.append(max(length, TINY))
     if len(corners) < 2 or total <= TINY:
         return np.empty((0, 2)), np.zeros(len(corners), dtype=int)
+    arc, seg = np.array(arc_list), np.array(seg_list)
     s = np.arange(0.0, total - 1e-9, spacing)
     leg = np.minimum(np.searchsorted(arc, s, side="right") - 1, len(seg) - 1)
-    frac = (s - arc[leg]) / np.maximum(seg[leg], TINY)
+    frac = (s - arc[leg]) / seg[leg]
     samples = corners[leg] + frac[:, None] * legs[leg]
     return samples, np.searchsorted(s, arc - 1e-9)
 
