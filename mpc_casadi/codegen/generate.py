@@ -18,7 +18,7 @@ from ..problem.parameters import parameter_layout, parameter_size
 from ..problem.structure import MpcStructure
 from ..solvers import registry
 from ..solvers.factory import make_problem
-from . import hot
+from . import controller, hot
 from .driver import driver_source
 from .templates import render
 
@@ -43,7 +43,11 @@ class Generated:
     @property
     def sources(self) -> tuple[str, ...]:
         """C files of the step, compiled together (names inside the folder)."""
-        return hot.SOURCES if self.layout == "positions" else (f"{FUNCTION}.c",)
+        if self.layout != "positions":
+            return (f"{FUNCTION}.c",)
+        if controller.unsupported(self.structure) is None:  # the whole step too
+            return (*hot.SOURCES, controller.SOURCE)
+        return hot.SOURCES
 
     @property
     def layout(self) -> str:
@@ -125,6 +129,8 @@ def generate(structure: MpcStructure, folder: Path, layout: str | None = None,
     folder.mkdir(parents=True, exist_ok=True)
     if structure.layout == "positions":
         hot.write_sources(structure, folder)
+        if controller.unsupported(structure) is None:
+            controller.write_sources(structure, folder)
     else:
         cg = ca.CodeGenerator(f"{FUNCTION}.c", {"with_header": True})
         cg.add(make_problem(structure).to_function(FUNCTION))

@@ -81,6 +81,10 @@ class CompiledMpc:
         self._args = (self._arg, self._res, self._iw.ctypes.data, self._w.ctypes.data,
                       self._mem)
 
+    def symbol(self, name: str):
+        """The library's C function ``name`` (ctypes), or None when it has none."""
+        return getattr(self._lib, name, None)
+
     def _unload(self) -> None:
         """Close the library again: the dynamic loader finds an open library by its file
         name, so a library rebuilt under the same name would never be opened otherwise."""

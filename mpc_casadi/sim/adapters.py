@@ -15,6 +15,7 @@ import numpy as np
 from ..anchor.algorithm import AnchorParams
 from ..anchor.loop import AnchorLoop
 from ..control.backends import MpcBackend, make_backend, stderr_line
+from ..control.c_step import CController, c_step_or_python
 from ..control.controller import Controller
 from ..perception import laser, pipeline, segmentation, tracking
 from ..perception.social import PersonalSpace
@@ -89,20 +90,22 @@ def anchor_loop(scenario: Scenario, path: TimedPath, steps: int) -> AnchorLoop |
 
 def build_controller(scenario: Scenario, backend: MpcBackend | None = None,
                      cache_dir: Path | None = None,
-                     notify: Callable[[str], None] = stderr_line) -> Controller:
+                     notify: Callable[[str], None] = stderr_line) -> Controller | CController:
     """The controller a scenario asks for; its backend from ``controller.backend`` unless
-    given (the compiled one is cached in ``cache_dir``; ``notify`` gets its one-liners)."""
+    given (the compiled one is cached in ``cache_dir``; ``notify`` gets its one-liners);
+    its step in C with ``controller.step: c`` (:mod:`mpc_casadi.control.c_step`)."""
     c = scenario.controller
     mpc = structure(scenario)
     if backend is None:
         backend = make_backend(mpc, c.backend, cache_dir, notify)
-    return Controller(
+    python = Controller(
         structure=mpc, settings=settings(scenario), backend=backend,
         robot_radius=scenario.robot.radius,
         safety_distance=scenario.avoidance.safety_distance, fallback_steps=c.fallback_steps,
         use_position_constraints=scenario.avoidance.position_constraints != "none",
         personal_space=personal_space(scenario),
         margins_yield=scenario.avoidance.margins_yield)
+    return c_step_or_python(python, notify) if c.step == "c" else python
 
 
 def faults(scenario: Scenario) -> list[Fault]:

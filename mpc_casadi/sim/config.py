@@ -25,6 +25,7 @@ from pydantic.dataclasses import dataclass
 
 from ..base.errors import short_path
 from ..control.backends import BackendKind
+from ..control.c_step import StepKind
 from ..problem.structure import Layout, MpcStructure, VelocityConstraints
 from ..solvers.registry import Solver, UnsupportedSolverError, check_structure
 from . import scenario_file
@@ -153,6 +154,12 @@ class ControllerConfig:
     ``opti``: solved in-process (casadi.Opti, or the chosen ``layout``)."""
     fallback_steps: Annotated[int, Field(ge=0)] = 5
     """How many consecutive failed solves reuse the previous plan before braking."""
+    step: StepKind = "python"
+    """``python``: the controller step in Python around the solver (control/controller.py);
+    ``c``: the whole step in the generated C library, QP included (control/c_step.py,
+    docs/codegen.md), with the same commands; it covers the compiled DAQP with linear
+    velocity constraints and plain half-planes; for anything else one line says why and
+    the Python step runs."""
 
     def __post_init__(self) -> None:
         try:

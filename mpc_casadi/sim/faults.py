@@ -102,6 +102,14 @@ class FaultyBackend:
         self.structure = inner.structure
         self.faults = faults
 
+    def qp_fault(self) -> str | None:
+        """The fault every QP solve gets now, as :meth:`solve` applies it: what the C step
+        (``control/c_step.py``), whose solves never pass through here, applies itself."""
+        for kind in ("library_failure", "solver_failure", "solver_garbage"):
+            if self.faults._on(kind, self.faults.now):
+                return kind
+        return None
+
     def solve(self, settings: MpcSettings, data: StepData) -> StepResult:
         t = self.faults.now
         if self.faults._on("library_failure", t):

@@ -1,0 +1,93 @@
+"""The whole controller step in C, generated next to the QP into the same library.
+
+``templates/mpc_controller.c`` is the C form of
+:meth:`mpc_casadi.control.controller.Controller.step` (turning, predicted headings,
+half-planes with margins that yield, the hot-started QP, validation, recovery, fallback,
+braking, the exact command limiter, wheel speeds); ``mpc_controller.h`` declares it with
+plain structs (no CasADi types), so a robot program without Python can call it.
+:func:`write_sources` writes both and ``mpc_controller_layout.h`` (where each block of
+the QP's parameter vector starts) for structures the C covers (:func:`unsupported`);
+:func:`ctypes_structs` gives Python the same structs.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import fields
+from functools import cache
+from pathlib import Path
+
+from ..problem.parameters import parameter_layout, parameter_size
+from ..problem.structure import MpcSettings, MpcStructure
+from .templates import render, text
+
+#: Obstacles and wall segments one step takes at most (the header's fixed arrays).
+MAX_OBSTACLES = 64
+MAX_WALLS = 64
+#: The C of the step, compiled with the QP's sources.
+SOURCE = "mpc_controller.c"
+HEADER = "mpc_controller.h"
+#: Outcomes as the C numbers them (those of ``control.controller.Outcome``).
+OUTCOMES = ("SOLVED", "FALLBACK", "BRAKE", "RECOVERY", "BLIND")
+#: Faults injected into every QP solve of a step (``sim/faults.py``), as the C numbers them.
+QP_FAULTS = {None: 0, "solver_failure": 1, "solver_garbage": 2, "library_failure": 3}
+
+
+def unsupported(structure: MpcStructure) -> str | None:
+    """Why the C step does not cover ``structure`` (its layout resolved), or None."""
+    if structure.solver != "daqp" or structure.layout != "positions":
+        return (f"the C step is written for the hot-started DAQP (positions layout), not "
+                f"{structure.solver} ({structure.layout})")
+    if structure.velocity_constraints != "linear":
+        return (f"the C step checks linear velocity constraints only, not "
+                f"{structure.velocity_constraints!r}")
+    return None
+
+
+def write_sources(structure: MpcStructure, folder: Path) -> None:
+    """``mpc_controller.c``, ``mpc_controller.h`` and ``mpc_controller_layout.h``."""
+    n, m = structure.horizon, structure.n_slots
+    (folder / SOURCE).write_text(text(SOURCE))
+    (folder / HEADER).write_text(render(HEADER + ".in", N=n, M=m, MAX_OBSTACLES=MAX_OBSTACLES,
+                                        MAX_WALLS=MAX_WALLS))
+    offsets = "".join(f"#define OFF_{k.upper()} {off}\n"
+                      for k, (off, shape) in parameter_layout(structure).items() if shape)
+    (folder / "mpc_controller_layout.h").write_text(
+        "/* Where the blocks of the QP's parameter vector start (mpc_casadi). */\n"
+        f"#define MPC_CTRL_NP {parameter_size(structure)}\n"
+        f"#define MPC_CTRL_NSET {len(fields(MpcSettings))}\n"
+        f"#define MPC_CTRL_ACCELERATION {int(structure.acceleration_constraints)}\n"
+        + offsets)
+
+
+_D, _I = ctypes.c_double, ctypes.c_int
+#: The fields of ``mpc_settings`` after the QP's own (MpcSettings, in order).
+STEP_SETTINGS = (("robot_radius", _D), ("safety_distance", _D), ("fallback_steps", _I),
+                 ("position_constraints", _I), ("margins_yield", _I),
+                 ("acceleration_limit", _I), ("turn", _I), ("turn_start", _D),
+                 ("turn_stop", _D), ("turn_rate", _D), ("turn_lookahead", _D))
+
+
+@cache
+def ctypes_structs(horizon: int, n_slots: int) -> tuple[type, type, type, type]:
+    """(settings, inputs, state, outputs): ``mpc_controller.h``'s structs for N, M."""
+    n1, m1 = horizon + 1, n_slots + 1
+
+    def struct(name, layout):
+        return type(name, (ctypes.Structure,), {"_fields_": layout})
+
+    settings = struct("MpcSettingsC", [(f.name, _D) for f in fields(MpcSettings)]
+                      + list(STEP_SETTINGS))
+    inputs = struct("MpcInputsC", [
+        ("pose", _D * 3), ("xi0", _D * 2), ("ref", _D * 2 * n1), ("n_obstacles", _I),
+        ("obstacles", _D * 5 * MAX_OBSTACLES), ("n_walls", _I), ("walls", _D * 4 * MAX_WALLS),
+        ("blind", _I), ("qp_fault", _I)])
+    state = struct("MpcStateC", [("plan", _D * 2 * horizon), ("u_last", _D * 2),
+                                 ("failures", _I), ("turning", _I), ("turn_blocked", _I)])
+    outputs = struct("MpcOutputsC", [
+        ("u", _D * 2), ("wheels", _D * 2), ("outcome", _I), ("turning", _I),
+        ("limit_conflict", _I), ("solved", _I), ("slack", _D * m1),
+        ("plan_u", _D * 2 * horizon), ("plan_xi", _D * 2 * n1), ("predicted", _D * 2 * n1),
+        ("h", _D * 2 * n1 * m1), ("l", _D * n1 * m1), ("dl", _D * n1 * m1),
+        ("source", ctypes.c_longlong * m1), ("relaxed", _I * m1)])
+    return settings, inputs, state, outputs

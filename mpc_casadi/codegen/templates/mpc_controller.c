@@ -1,0 +1,620 @@
+/* The whole controller step in C (mpc_casadi): the C form of the Python
+ * mpc_casadi.control.controller.Controller.step, line for line, for the default
+ * configuration (hot-started DAQP, linear velocity constraints, plain half-planes).
+ * Each function names the Python one it mirrors; the arithmetic is done in the same
+ * order, so the two agree to rounding (tests/test_c_step.py holds them to 1e-9).
+ *
+ *   turning on the spot (control/turning.py), predicted headings (base/model.py),
+ *   half-planes (control/constraints.py: tangents, maximally-violated wall lines,
+ *   margins that yield), the QP (mpc_step, hot_daqp.c), validation, recovery
+ *   (control/recovery.py: escape motions, lines moved within reach, clearance),
+ *   fallback, braking, the exact command limiter and the wheel speeds.
+ */
+#include <math.h>
+#include <stdint.h>
+#include <string.h>
+
+#include "mpc_controller.h"
+#include "mpc_controller_layout.h"
+#include "mpc_step.h"
+
+#define N MPC_CTRL_N
+#define M MPC_CTRL_M
+#define NC (MPC_MAX_OBSTACLES + MPC_MAX_WALLS)
+
+static const double TINY = 1e-12;          /* base/geometry.py */
+static const double CHECK_TOL = 1e-6;      /* controller.py */
+static const double SLACK_ACTIVE = 1e-6;
+static const double ESCAPE_TOL = 0.05;
+static const double STANDING_SPEED = 0.2;  /* constraints.py */
+static const double YIELD_CLEARANCE = 0.1;
+static const double REACH_TOL = 1e-6;
+static const double PREFER_BRAKING = 1e-3; /* recovery.py */
+#define DIRECTIONS 16
+
+typedef struct { /* a solver's answer (StepResult) */
+  double u[N][2], xi[N + 1][2], slack[M + 1];
+  int success;
+} result_t;
+
+typedef struct { /* the half-planes of the slots (HalfPlanes) */
+  double h[M + 1][N + 1][2], l[M + 1][N + 1], dl[M + 1][N + 1];
+  long long source[M + 1];
+  int relaxed[M + 1];
+} planes_t;
+
+static double clip(double x, double lo, double hi) { return x < lo ? lo : (x > hi ? hi : x); }
+static double sign_of(double x) { return copysign(1.0, x); }
+
+/* base/model.py: wheel_matrix_entries, point_to_unicycle, point_to_wheels */
+static void wheel_matrix(double theta, const mpc_settings* s, double a[2][2]) {
+  const double c = cos(theta), sn = sin(theta), k = s->wheel_distance / s->epsilon;
+  const double scale = 2 * s->wheel_radius;
+  a[0][0] = (2 * c - k * sn) / scale;
+  a[0][1] = (2 * sn + k * c) / scale;
+  a[1][0] = (2 * c + k * sn) / scale;
+  a[1][1] = (2 * sn - k * c) / scale;
+}
+
+static double omega_of(const double* u, double theta, double epsilon) {
+  const double c = cos(theta), sn = sin(theta);
+  return (c * u[1] - sn * u[0]) / epsilon;
+}
+
+static void point_to_wheels(const double* u, double theta, const mpc_settings* s, double* w) {
+  const double c = cos(theta), sn = sin(theta);
+  const double v = c * u[0] + sn * u[1], omega = (c * u[1] - sn * u[0]) / s->epsilon;
+  w[0] = (v + 0.5 * s->wheel_distance * omega) / s->wheel_radius;
+  w[1] = (v - 0.5 * s->wheel_distance * omega) / s->wheel_radius;
+}
+
+/* base/model.py: predict_headings */
+static void predict_headings(double theta0, const double u[N][2], const mpc_settings* s,
+                             double* theta) {
+  double th = theta0;
+  for (int i = 0; i < N; i++) {
+    theta[i] = th;
+    th = th + s->tau * omega_of(u[i], th, s->epsilon);
+  }
+}
+
+/* recovery.py: path_of, brake_inputs, _toward */
+static void path_of(const double* xi0, const double u[N][2], double tau, double xi[N + 1][2]) {
+  double cs[2] = {0, 0};
+  xi[0][0] = xi0[0];
+  xi[0][1] = xi0[1];
+  for (int i = 0; i < N; i++)
+    for (int d = 0; d < 2; d++) {
+      cs[d] = i ? cs[d] + u[i][d] : u[i][d];
+      xi[i + 1][d] = xi0[d] + tau * cs[d];
+    }
+}
+
+static void brake_inputs(const double* u_last, double du, double out[N][2]) {
+  double u[2] = {u_last[0], u_last[1]};
+  for (int i = 0; i < N; i++)
+    for (int d = 0; d < 2; d++) out[i][d] = u[d] = u[d] - clip(u[d], -du, du);
+}
+
+static void toward(const double* u_last, const double* target, double du, double out[N][2]) {
+  double u[2] = {u_last[0], u_last[1]};
+  for (int i = 0; i < N; i++)
+    for (int d = 0; d < 2; d++) out[i][d] = u[d] = u[d] + clip(target[d] - u[d], -du, du);
+}
+
+/* recovery.py: speed_rows_hold */
+static int speed_rows_hold(const double u[N][2], const double* theta, const mpc_settings* s,
+                           double wheel_tol, double reverse_tol) {
+  for (int i = 0; i < N; i++) {
+    double a[2][2];
+    wheel_matrix(theta[i], s, a);
+    for (int r = 0; r < 2; r++) {
+      const double w = a[r][0] * u[i][0] + a[r][1] * u[i][1];
+      if (!(w <= s->omega_max + wheel_tol) || !(w >= s->omega_min - wheel_tol)) return 0;
+    }
+    const double forward = cos(theta[i]) * u[i][0] + sin(theta[i]) * u[i][1];
+    if (!(forward >= -s->v_reverse - reverse_tol)) return 0;
+  }
+  return 1;
+}
+
+/* base/geometry.py: point_segment_distance, segment_segment_distance, unit_or */
+static double point_segment(const double* p, const double* a, const double* b) {
+  const double px = p[0] - a[0], py = p[1] - a[1], bx = b[0] - a[0], by = b[1] - a[1];
+  const double den = bx * bx + by * by;
+  const double t = clip((px * bx + py * by) / (den > TINY ? den : TINY), 0.0, 1.0);
+  return hypot(px - t * bx, py - t * by);
+}
+
+static double side(const double* o, const double* d, const double* q) {
+  return d[0] * (q[1] - o[1]) - d[1] * (q[0] - o[0]);
+}
+
+static double segment_segment(const double* a0, const double* a1, const double* b0,
+                              const double* b1) {
+  const double da[2] = {a1[0] - a0[0], a1[1] - a0[1]}, db[2] = {b1[0] - b0[0], b1[1] - b0[1]};
+  if (side(a0, da, b0) * side(a0, da, b1) < 0 && side(b0, db, a0) * side(b0, db, a1) < 0)
+    return 0.0;
+  return fmin(fmin(point_segment(a0, b0, b1), point_segment(a1, b0, b1)),
+              fmin(point_segment(b0, a0, a1), point_segment(b1, a0, a1)));
+}
+
+static void unit_or(double x, double y, const double* fallback, double* out) {
+  const double n = sqrt(x * x + y * y);
+  if (n > 1e-9) { out[0] = x / n; out[1] = y / n; }
+  else { out[0] = fallback[0]; out[1] = fallback[1]; }
+}
+
+/* base/geometry.py: wall_lines, one segment */
+static double wall_line(const double* a, const double* b, const double* pos, double* h) {
+  const double ab[2] = {b[0] - a[0], b[1] - a[1]}, x_axis[2] = {1.0, 0.0};
+  const int outside = ((pos[0] - a[0]) * ab[0] + (pos[1] - a[1]) * ab[1] <= 0)
+      || ((pos[0] - b[0]) * -ab[0] + (pos[1] - b[1]) * -ab[1] <= 0);
+  const double normal[2] = {a[1] - b[1], b[0] - a[0]};
+  double unit_normal[2];
+  unit_or(normal[0], normal[1], x_axis, unit_normal);
+  if (outside) {
+    const double da = sqrt((pos[0] - a[0]) * (pos[0] - a[0]) + (pos[1] - a[1]) * (pos[1] - a[1]));
+    const double db = sqrt((pos[0] - b[0]) * (pos[0] - b[0]) + (pos[1] - b[1]) * (pos[1] - b[1]));
+    const double* closest = da <= db ? a : b;
+    unit_or(closest[0] - pos[0], closest[1] - pos[1], unit_normal, h);
+    return h[0] * closest[0] + h[1] * closest[1];
+  }
+  const double nn = sqrt(normal[0] * normal[0] + normal[1] * normal[1]);
+  double l = (b[0] * a[1] - a[0] * b[1]) / (nn > 1e-300 ? nn : 1e-300);
+  h[0] = unit_normal[0];
+  h[1] = unit_normal[1];
+  if (h[0] * pos[0] + h[1] * pos[1] > l) { h[0] = -h[0]; h[1] = -h[1]; l = -l; }
+  return l;
+}
+
+/* constraints.py: yielded_margin */
+static double yielded_margin(double gap, double margin) {
+  const double clearance = fmin(YIELD_CLEARANCE, margin / 2);
+  const double den = margin - clearance;
+  const double ramp = clip((gap - clearance) / (den > 1e-12 ? den : 1e-12), 0.0, 1.0);
+  return (gap < 0 || gap >= margin) ? margin : margin * ramp;
+}
+
+static void fill(double* v, int n, double x) {
+  for (int i = 0; i < n; i++) v[i] = x;
+}
+
+static int finite_row(const double* v, int n) {
+  for (int i = 0; i < n; i++)
+    if (!isfinite(v[i])) return 0;
+  return 1;
+}
+
+/* constraints.py: assemble; the candidates' clearances first, the slots' planes after */
+static void assemble(const mpc_settings* s, const double pred[N + 1][2], const mpc_inputs* in,
+                     int n_obs, int n_walls, const double ref[N + 1][2], int yield,
+                     planes_t* out) {
+  double key[NC];
+  int src[NC], count = 0;
+  const double* pos = pred[0];
+  for (int j = 0; j < n_obs; j++) {
+    const double* o = in->obstacles[j];
+    if (!finite_row(o, 5) || o[4] < 0) continue;
+    const double contact = s->robot_radius + o[4] + s->epsilon;
+    double best = INFINITY;
+    for (int i = 0; i <= N; i++) {
+      const double t = i * s->tau, dx = pred[i][0] - (o[0] + t * o[2]);
+      const double dy = pred[i][1] - (o[1] + t * o[3]);
+      best = fmin(best, sqrt(dx * dx + dy * dy));
+    }
+    key[count] = best - contact;
+    src[count++] = j;
+  }
+  for (int j = 0; j < n_walls; j++) {
+    key[count] = point_segment(pos, in->walls[j], in->walls[j] + 2) - (s->robot_radius
+                                                                       + s->epsilon);
+    src[count++] = -1 - j;
+  }
+  for (int k = 1; k < count; k++) { /* stable, as Python's sort */
+    const double kk = key[k];
+    const int ks = src[k];
+    int j = k;
+    for (; j > 0 && key[j - 1] > kk; j--) { key[j] = key[j - 1]; src[j] = src[j - 1]; }
+    key[j] = kk;
+    src[j] = ks;
+  }
+  for (int k = 0; k < M; k++) {
+    out->source[k] = INT64_MIN;
+    out->relaxed[k] = 0;
+    for (int i = 0; i <= N; i++) {
+      out->h[k][i][0] = out->h[k][i][1] = 0;
+      out->l[k][i] = 1;
+      out->dl[k][i] = 0;
+    }
+  }
+  double legs[N + 2][2]; /* P, then the reference window */
+  memcpy(legs[0], pos, sizeof(legs[0]));
+  memcpy(legs[1], ref, sizeof(double) * 2 * (N + 1));
+  for (int k = 0; k < M && k < count; k++) {
+    double dl = s->safety_distance;
+    out->source[k] = src[k];
+    if (src[k] >= 0) {
+      const double* o = in->obstacles[src[k]];
+      const double contact = s->robot_radius + o[4] + s->epsilon, x_axis[2] = {1.0, 0.0};
+      for (int i = 0; i <= N; i++) {
+        const double t = i * s->tau, c[2] = {o[0] + t * o[2], o[1] + t * o[3]};
+        double n[2];
+        unit_or(pred[i][0] - c[0], pred[i][1] - c[1], x_axis, n);
+        out->h[k][i][0] = -n[0];
+        out->h[k][i][1] = -n[1];
+        out->l[k][i] = -(n[0] * c[0] + n[1] * c[1] + contact);
+      }
+      if (yield && hypot(o[2], o[3]) < STANDING_SPEED) {
+        double gap = INFINITY;
+        for (int i = 0; i <= N; i++) gap = fmin(gap, point_segment(o, legs[i], legs[i + 1]));
+        dl = yielded_margin(gap - contact, dl);
+      }
+    } else {
+      const double* w = in->walls[-1 - src[k]];
+      const double contact = s->robot_radius + s->epsilon;
+      double h[2];
+      const double l = wall_line(w, w + 2, pos, h);
+      for (int i = 0; i <= N; i++) {
+        out->h[k][i][0] = h[0];
+        out->h[k][i][1] = h[1];
+        out->l[k][i] = l - contact;
+      }
+      if (yield) {
+        double gap = INFINITY;
+        for (int i = 0; i <= N; i++)
+          gap = fmin(gap, segment_segment(legs[i], legs[i + 1], w, w + 2));
+        dl = yielded_margin(gap - contact, dl);
+      }
+    }
+    for (int i = 0; i <= N; i++) out->dl[k][i] = dl;
+  }
+}
+
+/* constraints.py: within_reach; 1 when a line was moved */
+static int within_reach(planes_t* p, const double path[N + 1][2]) {
+  int any = 0;
+  for (int k = 0; k < M; k++)
+    for (int i = 1; i <= N; i++) {
+      const double reach = p->h[k][i][0] * path[i][0] + p->h[k][i][1] * path[i][1] + REACH_TOL;
+      if (reach > p->l[k][i]) { p->l[k][i] = reach; p->relaxed[k] = 1; any = 1; }
+    }
+  return any;
+}
+
+/* recovery.py: clearance */
+static double clearance(const double path[N + 1][2], const mpc_inputs* in, int n_obs,
+                        int n_walls, const mpc_settings* s) {
+  double worst = INFINITY, d_min = INFINITY;
+  int any = 0;
+  for (int j = 0; j < n_obs; j++) {
+    const double* o = in->obstacles[j];
+    if (!finite_row(o, 5)) continue;
+    any = 1;
+    for (int i = 0; i <= N; i++) {
+      const double t = s->tau * i, dx = path[i][0] - (o[0] + t * o[2]);
+      const double dy = path[i][1] - (o[1] + t * o[3]);
+      d_min = fmin(d_min, sqrt(dx * dx + dy * dy) - o[4]);
+    }
+  }
+  if (any) worst = d_min - s->robot_radius - s->epsilon;
+  for (int j = 0; j < n_walls; j++) {
+    double d = INFINITY;
+    for (int i = 0; i <= N; i++) d = fmin(d, point_segment(path[i], in->walls[j], in->walls[j] + 2));
+    worst = fmin(worst, d - s->robot_radius - s->epsilon);
+  }
+  return worst;
+}
+
+/* recovery.py: escape_inputs */
+static void escape_inputs(const mpc_inputs* in, int n_obs, int n_walls, const double* u_last,
+                          const double* theta, const mpc_settings* s, double best[N][2]) {
+  double u[N][2], path[N + 1][2];
+  brake_inputs(u_last, s->du_max, best);
+  path_of(in->xi0, best, s->tau, path);
+  double best_score = clearance(path, in, n_obs, n_walls, s) + PREFER_BRAKING;
+  if (!isfinite(best_score)) return;
+  for (int k = 0; k < DIRECTIONS; k++) {
+    const double phi = 2 * M_PI * k / DIRECTIONS;
+    const double target[2] = {s->v_max * cos(phi), s->v_max * sin(phi)};
+    toward(u_last, target, s->du_max, u);
+    if (!speed_rows_hold(u, theta, s, 1e-9, 1e-9)) continue;
+    path_of(in->xi0, u, s->tau, path);
+    const double score = clearance(path, in, n_obs, n_walls, s);
+    if (score > best_score) { memcpy(best, u, sizeof(u)); best_score = score; }
+  }
+}
+
+/* controller.py: project_onto_polygon; 0 when the polygon is empty */
+static int project(const double* point, int n, double rows[][2], double* rhs, double* out) {
+  const double tol = 1e-12;
+  double bound[9], cand[9 + 36][2];
+  int inside = 1, count = 0;
+  for (int i = 0; i < n; i++) {
+    const double scale = sqrt(rows[i][0] * rows[i][0] + rows[i][1] * rows[i][1]);
+    rows[i][0] /= scale;
+    rows[i][1] /= scale;
+    rhs[i] /= scale;
+    bound[i] = rhs[i] + tol * (1 + fabs(rhs[i]));
+    if (!(rows[i][0] * point[0] + rows[i][1] * point[1] <= bound[i])) inside = 0;
+  }
+  if (inside) { out[0] = point[0]; out[1] = point[1]; return 1; }
+  for (int i = 0; i < n; i++, count++) {
+    const double excess = rows[i][0] * point[0] + rows[i][1] * point[1] - rhs[i];
+    cand[count][0] = point[0] - excess * rows[i][0];
+    cand[count][1] = point[1] - excess * rows[i][1];
+  }
+  for (int i = 0; i < n; i++)
+    for (int j = i + 1; j < n; j++) {
+      const double a = rows[i][0], b = rows[i][1], c = rows[j][0], d = rows[j][1];
+      const double det = a * d - b * c;
+      if (!(fabs(det) > 1e-12)) continue;
+      cand[count][0] = (rhs[i] * d - b * rhs[j]) / det;
+      cand[count++][1] = (a * rhs[j] - rhs[i] * c) / det;
+    }
+  double best = INFINITY;
+  int found = 0;
+  for (int k = 0; k < count; k++) {
+    int ok = 1;
+    for (int i = 0; i < n && ok; i++)
+      ok = cand[k][0] * rows[i][0] + cand[k][1] * rows[i][1] <= bound[i];
+    if (!ok) continue;
+    const double dx = cand[k][0] - point[0], dy = cand[k][1] - point[1], d2 = dx * dx + dy * dy;
+    if (!found || d2 < best) { best = d2; out[0] = cand[k][0]; out[1] = cand[k][1]; found = 1; }
+  }
+  return found;
+}
+
+/* controller.py: Controller._limit; returns whether no command met every limit */
+static int limit(const double* u_in, const double* u_last, double theta, const mpc_settings* s,
+                 double* out) {
+  double u[2], a[2][2], rows[9][2], rhs[9];
+  for (int d = 0; d < 2; d++) u[d] = isfinite(u_in[d]) ? u_in[d] : u_last[d];
+  wheel_matrix(theta, s, a);
+  const double back[2] = {-cos(theta), -sin(theta)};
+  int n = 0;
+  for (int r = 0; r < 2; r++, n++) { rows[n][0] = a[r][0]; rows[n][1] = a[r][1]; rhs[n] = s->omega_max; }
+  for (int r = 0; r < 2; r++, n++) { rows[n][0] = -a[r][0]; rows[n][1] = -a[r][1]; rhs[n] = -s->omega_min; }
+  rows[n][0] = back[0]; rows[n][1] = back[1]; rhs[n++] = s->v_reverse;
+  if (s->acceleration_limit) {
+    for (int d = 0; d < 2; d++, n++) { rows[n][0] = d == 0; rows[n][1] = d == 1; rhs[n] = u_last[d] + s->du_max; }
+    for (int d = 0; d < 2; d++, n++) { rows[n][0] = -(d == 0); rows[n][1] = -(d == 1); rhs[n] = s->du_max - u_last[d]; }
+  }
+  if (project(u, n, rows, rhs, out)) return 0;
+  const double excess = back[0] * u[0] + back[1] * u[1] - s->v_reverse;
+  if (excess > 0) { u[0] = u[0] - excess * back[0]; u[1] = u[1] - excess * back[1]; }
+  const double worst = fmax(fabs(a[0][0] * u[0] + a[0][1] * u[1]),
+                            fabs(a[1][0] * u[0] + a[1][1] * u[1]));
+  const double bound = fmin(s->omega_max, -s->omega_min);
+  for (int d = 0; d < 2; d++) out[d] = worst > bound ? u[d] * (bound / worst) : u[d];
+  return 1;
+}
+
+/* The QP through the library's hot-started mpc_step (CompiledMpc.solve, and the injected
+ * faults of sim/faults.py's FaultyBackend). */
+static void solve(int mem, const mpc_settings* s, const mpc_inputs* in, const double ref[N + 1][2],
+                  const double* theta, const double* u_last, const planes_t* pl, result_t* r) {
+  double p[MPC_CTRL_NP];
+  memcpy(p, s, sizeof(double) * MPC_CTRL_NSET); /* the settings come first, in order */
+  memcpy(p + OFF_XI0, in->xi0, sizeof(double) * 2);
+  memcpy(p + OFF_REF, ref, sizeof(double) * 2 * (N + 1));
+  memcpy(p + OFF_THETA, theta, sizeof(double) * N);
+  memcpy(p + OFF_U_LAST, u_last, sizeof(double) * 2);
+  memcpy(p + OFF_H, pl->h, sizeof(double) * 2 * M * (N + 1));
+  memcpy(p + OFF_L, pl->l, sizeof(double) * M * (N + 1));
+  memcpy(p + OFF_DL, pl->dl, sizeof(double) * M * (N + 1));
+  r->success = 0;
+  if (in->qp_fault == MPC_QP_FAILS || in->qp_fault == MPC_QP_RAISES) {
+    fill((double*)r->u, 2 * N, NAN);
+    fill((double*)r->xi, 2 * (N + 1), NAN);
+    fill(r->slack, M, NAN);
+    return;
+  }
+  const double* arg[1] = {p};
+  double* res[3] = {(double*)r->u, (double*)r->xi, r->slack};
+  casadi_int iw[1];
+  double w[1];
+  const int flag = mpc_step(arg, res, iw, w, mem);
+  r->success = flag == 0 && finite_row((const double*)r->u, 2 * N) && finite_row((const double*)r->xi, 2 * (N + 1));
+  if (in->qp_fault == MPC_QP_GARBAGE) {
+    double* u = (double*)r->u;
+    for (int i = 0; i < 2 * N; i++) u[i] = i % 2 ? NAN : 1e30;
+    fill((double*)r->xi, 2 * (N + 1), NAN);
+    fill(r->slack, M, -1e30);
+    r->success = 1;
+  }
+}
+
+/* controller.py: Controller._valid (linear velocity rows) */
+static int accepted(const result_t* r, const double* theta, const double* u_last,
+                    const mpc_settings* s) {
+  if (!r->success || !finite_row((const double*)r->u, 2 * N) || !finite_row((const double*)r->xi, 2 * (N + 1))
+      || !finite_row(r->slack, M))
+    return 0;
+  if (!speed_rows_hold(r->u, theta, s, CHECK_TOL * fmax(1.0, s->omega_max), CHECK_TOL))
+    return 0;
+#if MPC_CTRL_ACCELERATION
+  for (int i = 0; i < N; i++)
+    for (int d = 0; d < 2; d++)
+      if (!(fabs(r->u[i][d] - (i ? r->u[i - 1][d] : u_last[d])) <= s->du_max + CHECK_TOL))
+        return 0;
+#else
+  (void)u_last;
+#endif
+  for (int k = 0; k < M; k++)
+    if (!(r->slack[k] >= -CHECK_TOL && r->slack[k] <= 1 + CHECK_TOL)) return 0;
+  return 1;
+}
+
+/* turning.py: heading_error; 0 when no reference point is far enough */
+static int heading_error(const double* pose, const double ref[N + 1][2], const mpc_settings* s,
+                         double* error) {
+  for (int i = 0; i <= N; i++) {
+    const double x = ref[i][0] - pose[0], y = ref[i][1] - pose[1];
+    if (hypot(x, y) >= s->turn_lookahead) {
+      *error = remainder(atan2(y, x) - pose[2], 2.0 * M_PI);
+      return 1;
+    }
+  }
+  return 0;
+}
+
+static void turn_window(const double* pose, double error, const mpc_settings* s,
+                        double out[N + 1][2]) {
+  for (int i = 0; i <= N; i++) {
+    const double phi = pose[2] + sign_of(error) * fmin(i * s->tau * s->turn_rate, fabs(error));
+    out[i][0] = pose[0] + s->epsilon * cos(phi);
+    out[i][1] = pose[1] + s->epsilon * sin(phi);
+  }
+}
+
+static void finish(const mpc_settings* s, const mpc_inputs* in, const mpc_state* st,
+                   const double* u, mpc_outputs* out, mpc_state* next) {
+  double cmd[2];
+  out->limit_conflict = limit(u, st->u_last, in->pose[2], s, cmd);
+  memcpy(out->u, cmd, sizeof(cmd));
+  memcpy(next->u_last, cmd, sizeof(cmd));
+  point_to_wheels(cmd, in->pose[2], s, out->wheels);
+}
+
+static void copy_planes(const planes_t* p, mpc_outputs* out) {
+  memcpy(out->h, p->h, sizeof(p->h));
+  memcpy(out->l, p->l, sizeof(p->l));
+  memcpy(out->dl, p->dl, sizeof(p->dl));
+  memcpy(out->source, p->source, sizeof(p->source));
+  memcpy(out->relaxed, p->relaxed, sizeof(p->relaxed));
+}
+
+static void copy_result(const result_t* r, mpc_outputs* out) {
+  memcpy(out->plan_u, r->u, sizeof(r->u));
+  memcpy(out->plan_xi, r->xi, sizeof(r->xi));
+  memcpy(out->slack, r->slack, sizeof(r->slack));
+  out->solved = r->success;
+}
+
+/* controller.py: Controller._brake (the sensor reports nothing) */
+static void brake_blind(const mpc_settings* s, const mpc_inputs* in, const mpc_state* st,
+                        mpc_outputs* out, mpc_state* next) {
+  planes_t pl;
+  result_t r;
+  brake_inputs(st->u_last, s->du_max, next->plan);
+  finish(s, in, st, next->plan[0], out, next);
+  path_of(in->xi0, next->plan, s->tau, out->predicted);
+  assemble(s, out->predicted, in, 0, 0, in->ref, 0, &pl);
+  fill((double*)r.u, 2 * N, NAN);
+  fill((double*)r.xi, 2 * (N + 1), NAN);
+  fill(r.slack, M, NAN);
+  r.success = 0;
+  copy_planes(&pl, out);
+  copy_result(&r, out);
+  out->outcome = MPC_BLIND;
+  out->turning = 0;
+  next->failures = st->failures;
+  next->turning = 0;
+  next->turn_blocked = st->turn_blocked;
+}
+
+int mpc_controller_step_state(int mem, const mpc_settings* s, const mpc_state* st,
+                              const mpc_inputs* in, mpc_outputs* out, mpc_state* next) {
+  if (!s || !st || !in || !out || !next || in == (const mpc_inputs*)out) return 1;
+  mpc_state prev = *st; /* next may be st */
+  st = &prev;
+  if (in->blind) { brake_blind(s, in, st, out, next); return 0; }
+  const int n_obs = !s->position_constraints ? 0
+      : (in->n_obstacles < MPC_MAX_OBSTACLES ? (in->n_obstacles > 0 ? in->n_obstacles : 0)
+                                             : MPC_MAX_OBSTACLES);
+  const int n_walls = !s->position_constraints ? 0
+      : (in->n_walls < MPC_MAX_WALLS ? (in->n_walls > 0 ? in->n_walls : 0) : MPC_MAX_WALLS);
+  double error = 0, turn_ref[N + 1][2], shifted[N][2], theta[N];
+  int turn_wanted = 0, blocked = st->turn_blocked, turning = 0, ok = 0;
+  if (s->turn) {
+    const int has = heading_error(in->pose, in->ref, s, &error);
+    blocked = blocked && has && fabs(error) > s->turn_start;
+    if (!blocked && has && fabs(error) > (st->turning ? s->turn_stop : s->turn_start)) {
+      turn_window(in->pose, error, s, turn_ref);
+      turn_wanted = 1;
+    }
+  }
+  memcpy(shifted, st->plan[1], sizeof(double) * 2 * (N - 1));
+  memcpy(shifted[N - 1], st->plan[N - 1], sizeof(double) * 2);
+  predict_headings(in->pose[2], shifted, s, theta);
+  path_of(in->xi0, shifted, s->tau, out->predicted);
+  planes_t pl;
+  assemble(s, out->predicted, in, n_obs, n_walls, in->ref, s->margins_yield, &pl);
+  result_t r;
+  int outcome = MPC_SOLVED;
+  if (turn_wanted) {
+    solve(mem, s, in, turn_ref, theta, st->u_last, &pl, &r);
+    turning = accepted(&r, theta, st->u_last, s);
+    for (int k = 0; k < M && turning; k++) turning = !(r.slack[k] > SLACK_ACTIVE);
+    turning = turning && omega_of(r.u[0], in->pose[2], s->epsilon) * sign_of(error)
+                             >= 0.25 * s->turn_rate;
+    blocked = !turning;
+  }
+  ok = turning;
+  if (!turning) {
+    solve(mem, s, in, in->ref, theta, st->u_last, &pl, &r);
+    ok = accepted(&r, theta, st->u_last, s);
+  }
+  if (!ok) {
+    double escape[N][2], escape_path[N + 1][2];
+    escape_inputs(in, n_obs, n_walls, st->u_last, theta, s, escape);
+    path_of(in->xi0, escape, s->tau, escape_path);
+    if (within_reach(&pl, escape_path)) {
+      solve(mem, s, in, in->ref, theta, st->u_last, &pl, &r);
+      outcome = MPC_RECOVERY;
+      ok = accepted(&r, theta, st->u_last, s);
+    }
+    if (ok && clearance(r.xi, in, n_obs, n_walls, s)
+                  < clearance(escape_path, in, n_obs, n_walls, s) - ESCAPE_TOL) {
+      memcpy(r.u, escape, sizeof(escape));
+      memcpy(r.xi, escape_path, sizeof(escape_path));
+    }
+  }
+  const double* u;
+  if (ok) {
+    memcpy(next->plan, r.u, sizeof(r.u));
+    next->failures = 0;
+  } else if (st->failures < s->fallback_steps) {
+    memcpy(next->plan, shifted, sizeof(shifted));
+    outcome = MPC_FALLBACK;
+    next->failures = st->failures + 1;
+  } else {
+    brake_inputs(st->u_last, s->du_max, next->plan);
+    outcome = MPC_BRAKE;
+    next->failures = st->failures + 1;
+  }
+  u = next->plan[0];
+  finish(s, in, st, u, out, next);
+  copy_planes(&pl, out);
+  copy_result(&r, out);
+  out->outcome = outcome;
+  out->turning = turning;
+  next->turning = turning;
+  next->turn_blocked = blocked;
+  return 0;
+}
+
+int mpc_controller_open(mpc_controller* c) {
+  memset(c, 0, sizeof(*c));
+  c->mem = mpc_step_checkout();
+  return c->mem < 0;
+}
+
+int mpc_controller_step(mpc_controller* c, const mpc_settings* s, const mpc_inputs* in,
+                        mpc_outputs* out) {
+  return mpc_controller_step_state(c->mem, s, &c->state, in, out, &c->state);
+}
+
+void mpc_controller_close(mpc_controller* c) {
+  mpc_step_release(c->mem);
+  c->mem = -1;
+}
+
+int mpc_controller_sizes(int* settings, int* inputs, int* state, int* outputs) {
+  *settings = (int)sizeof(mpc_settings);
+  *inputs = (int)sizeof(mpc_inputs);
+  *state = (int)sizeof(mpc_state);
+  *outputs = (int)sizeof(mpc_outputs);
+  return 0;
+}
