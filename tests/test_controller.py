@@ -36,10 +36,13 @@ obstacle_rows = st.lists(
 @given(obstacle_rows, st.floats(-np.pi, np.pi), st.floats(-0.3, 0.3), st.floats(-0.3, 0.3))
 def test_any_obstacles_give_a_limited_command(rows, theta, ux, uy):
     pose = np.array([0.0, 0.0, theta])
-    # A last input the wheels could have produced at this heading.
+    # A last input the controller could have commanded at this heading: within the wheel
+    # limits and the reverse-speed limit (scaling towards zero keeps both).
     st_ = CTRL.settings
     w = np.abs(wheel_matrix(theta, st_.epsilon, st_.wheel_radius, st_.wheel_distance) @ [ux, uy])
     ux, uy = np.array([ux, uy]) * min(1.0, st_.omega_max / max(w.max(), 1e-12))
+    backward = -(np.cos(theta) * ux + np.sin(theta) * uy)
+    ux, uy = np.array([ux, uy]) * min(1.0, st_.v_reverse / max(backward, 1e-12))
     state = ControllerState(np.tile([ux, uy], (10, 1)), np.array([ux, uy]))
     ref = np.tile([2.0, 0.0], (11, 1))
     out, new = CTRL.step(state, pose, point_position(pose, 0.2), ref, np.array(rows),

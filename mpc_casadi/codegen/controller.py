@@ -13,6 +13,7 @@ the QP's parameter vector starts) for structures the C covers (:func:`unsupporte
 from __future__ import annotations
 
 import ctypes
+import math
 from dataclasses import fields
 from functools import cache
 from pathlib import Path
@@ -58,6 +59,22 @@ def write_sources(structure: MpcStructure, folder: Path) -> None:
         f"#define MPC_CTRL_NSET {len(fields(MpcSettings))}\n"
         f"#define MPC_CTRL_ACCELERATION {int(structure.acceleration_constraints)}\n"
         + offsets)
+
+
+def readme(structure: MpcStructure, sources: tuple[str, ...], link: str) -> str:
+    """The generated README's section on the C step, with a robot program; empty when the
+    structure has none."""
+    if unsupported(structure) is not None:
+        return ""
+    defaults = dict(MpcSettings().__dict__, robot_radius=0.4, safety_distance=0.3,
+                    fallback_steps=5, position_constraints=1, margins_yield=1,
+                    acceleration_limit=1, turn=1, turn_start=math.radians(110.0),
+                    turn_stop=math.radians(30.0), turn_rate=0.8, turn_lookahead=0.5)
+    items = [f".{k} = {v!r}" for k, v in defaults.items()]
+    init = ",\n".join("      " + ", ".join(items[i:i + 4]) for i in range(0, len(items), 4))
+    init = "\n" + init + "\n  "
+    return render("README_controller.md.in", MAX_OBSTACLES=MAX_OBSTACLES, MAX_WALLS=MAX_WALLS,
+                  SOURCES=" ".join(sources), LINK=link, SETTINGS_INIT=init) + "\n"
 
 
 _D, _I = ctypes.c_double, ctypes.c_int

@@ -163,6 +163,8 @@ def _write_docs(gen: Generated) -> None:
     table = "\n".join(f"| `{k}` | {off} | {list(shape) or 'scalar'} |"
                       for k, (off, shape) in parameter_layout(s).items())
     (gen.folder / "README.md").write_text(render(
-        "README.md.in", **blanks, VELOCITY=s.velocity_constraints,
+        "README.md.in", **blanks, CONTROLLER=controller.readme(gen.structure, gen.sources,
+                                                          " ".join(gen.link_args())),
+        VELOCITY=s.velocity_constraints,
         ACCELERATION=s.acceleration_constraints, NP=gen.n_p, LIBRARY_SHELL=lib,
         DRIVER_SHELL=drv, PARAMETER_TABLE=table))
