@@ -1,6 +1,6 @@
 name: thesis_5_5_crossing
 description: >
-  Thesis Section 5.5 (Fig. 5.19-5.25): one pedestrian crossing the reference. Reconstructed: the thesis does not give its reference; from the obstacle data it is consistent with a straight line from (0, 0) heading 45 degrees at 0.36 m/s (SPEC section 3). Robot radius 0.4 m, pedestrian radius 0.3 m and safety distance 0.3 m give d_s = 1 m centre to centre (chosen: the thesis draws d_s = 0.5 m in Fig. 5.25 for this case, and 1 m in Fig. 5.31-5.52).
+  Thesis Section 5.5 (Fig. 5.19-5.25): one pedestrian crossing the reference. Reconstructed: the thesis does not give its reference; from the obstacle data it is consistent with a straight line from (0, 0) heading 45 degrees at 0.36 m/s. Robot radius 0.4 m, pedestrian radius 0.3 m and safety distance 0.3 m give d_s = 1 m centre to centre (chosen: the thesis draws d_s = 0.5 m in Fig. 5.25 for this case, and 1 m in Fig. 5.31-5.52).
 duration: 80.0
 robot:
   start: [0.0, 0.0, 0.7853981633974483]

@@ -1,6 +1,6 @@
 name: thesis_5_6_fast_crossing
 description: >
-  Thesis Section 5.6 (Fig. 5.26-5.36): a fast pedestrian, sensed only within 10 m; the thesis's position constraints alone collide near t = 30 s (ours do with avoidance.obstacle_prediction: held, docs/anchor_points.md). Reconstructed: the thesis does not give its reference; from the obstacle data it is consistent with a straight line from (0, 0) heading 45 degrees at 0.36 m/s (SPEC section 3). Robot radius 0.4 m, pedestrian radius 0.3 m and safety distance 0.3 m give the thesis's d_s = 1 m centre to centre.
+  Thesis Section 5.6 (Fig. 5.26-5.36): a fast pedestrian, sensed only within 10 m; the thesis's position constraints alone collide near t = 30 s (ours do with avoidance.obstacle_prediction: held, docs/anchor_points.md). Reconstructed: the thesis does not give its reference; from the obstacle data it is consistent with a straight line from (0, 0) heading 45 degrees at 0.36 m/s. Robot radius 0.4 m, pedestrian radius 0.3 m and safety distance 0.3 m give the thesis's d_s = 1 m centre to centre.
 duration: 80.0
 robot:
   start: [0.0, 0.0, 0.7853981633974483]

@@ -1,6 +1,6 @@
 name: thesis_5_7_opposite
 description: >
-  Thesis Section 5.7 (Fig. 5.45-5.52, Eq. 5.15): two pedestrians from opposite sides. Reconstructed: the thesis does not give its reference; from the obstacle data it is consistent with a straight line from (0, 0) heading 45 degrees at 0.36 m/s (SPEC section 3). Robot radius 0.4 m, pedestrian radius 0.3 m and safety distance 0.3 m give the thesis's d_s = 1 m centre to centre.
+  Thesis Section 5.7 (Fig. 5.45-5.52, Eq. 5.15): two pedestrians from opposite sides. Reconstructed: the thesis does not give its reference; from the obstacle data it is consistent with a straight line from (0, 0) heading 45 degrees at 0.36 m/s. Robot radius 0.4 m, pedestrian radius 0.3 m and safety distance 0.3 m give the thesis's d_s = 1 m centre to centre.
   With the reference starting at (0, 0) neither pedestrian of Eq. 5.15 comes near the robot in time, while the thesis shows two avoidances. The thesis does not say when in the run the pedestrians are at the listed positions: here the robot and its reference start 2.5 m ahead of (0, 0) on the same 45-degree line, at the same speed, so that without avoidance pedestrian 2 collides and pedestrian 1 passes within the safety distance.
 duration: 100.0
 robot:

@@ -103,3 +103,23 @@ def test_obstacle_prediction_is_validated():
     bad = {**good, "avoidance": {"obstacle_prediction": "linear"}}
     with pytest.raises(ScenarioError, match="obstacle_prediction"):
         scenario_from_dict(bad, "s.yaml")
+
+
+def test_without_wheel_rows_in_the_qp_the_command_keeps_the_plans_direction():
+    """Baseline: with velocity_constraints none the limiter sent the closest admissible
+    command, which kept the speed and dropped the turn; the thesis's linear-only wall runs
+    drove through the wall (clearance -0.39 m)."""
+    for velocity, keeps in (("none", True), ("linear", False)):
+        ctrl = build_controller(scenario_from_dict(
+            {"name": "c", "controller": {"velocity_constraints": velocity,
+                                         "acceleration_constraints": False,
+                                         "solver": "daqp" if velocity == "linear" else "ipopt",
+                                         "backend": "opti"},
+             "reference": {"waypoints": [[0, 0], [10, 0]]}}, "c"), notify=lambda _: None)
+        asked = np.array([0.5, 0.4])  # full speed ahead and a sharp turn, heading 0
+        u, _ = ctrl._limit(asked, np.zeros(2), 0.0)
+        s = ctrl.settings
+        wheels = wheel_matrix(0.0, s.epsilon, s.wheel_radius, s.wheel_distance) @ u
+        assert np.all(np.abs(wheels) <= s.omega_max * (1 + 1e-9))
+        along = abs(u[0] * asked[1] - u[1] * asked[0]) < 1e-12
+        assert along == keeps

@@ -260,10 +260,20 @@ class Controller:
         acceleration box around u_last; if no point meets them all (the heading changed
         under a fast u_last), u is scaled towards zero into the wheel limits alone
         (hardware first; the wheel set is symmetric about zero, so scaling never leaves
-        it, nor the reverse limit). Returns (command, whether it came to that)."""
+        it, nor the reverse limit). Returns (command, whether it came to that). When the
+        QP had no wheel-speed rows, u is first scaled along its direction into the wheel
+        limits."""
         st = self.settings
         u = np.where(np.isfinite(u), u, u_last)
         a = wheel_matrix(theta, st.epsilon, st.wheel_radius, st.wheel_distance)
+        bound = min(st.omega_max, -st.omega_min)
+        if self.structure.velocity_constraints == "none":
+            # The optimiser knew no velocity bound: slow its motion down along its own
+            # direction first, so P stays on the planned line and keeps every half-plane
+            # the plan keeps. The closest point keeps the speed and drops the turn: the
+            # robot drove on through a wall (docs/reproduction.md, 5.3-c and 5.3-d).
+            worst = float(np.max(np.abs(a @ u)))
+            u = u * (bound / worst) if worst > bound else u
         eye = np.eye(2)
         backward = -np.array([[np.cos(theta), np.sin(theta)]])
         rows = np.vstack([a, -a, backward])
@@ -279,7 +289,6 @@ class Controller:
         if excess > 0:  # reverse no faster than allowed; scaling below keeps it so
             u = u - excess * backward[0]
         worst = float(np.max(np.abs(a @ u)))
-        bound = min(st.omega_max, -st.omega_min)
         return (u * (bound / worst) if worst > bound else u), True
 
 

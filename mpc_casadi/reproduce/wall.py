@@ -267,11 +267,9 @@ def _goal_claim(d: Done, where: str, shipped: Done | None = None) -> Claim:
         f"final goal: {_arrival(s)}; min wall clearance {s['min_wall_clearance']:.3f} m; "
         f"recovery steps {s['recoveries']}", ok,
         "Without a velocity bound the optimiser plans inputs the wheels cannot make (up to "
-        f"{asked:.2f} v_max, turning at full speed); the command limiter sends the "
-        "admissible command closest to the plan, which keeps the speed and drops the turn, "
-        f"so the robot drove on along its heading through the wall{also}. The thesis's "
-        "simulated robot executed such inputs (\"exceeded the maximum allowed velocity\", "
-        "p. 72); ours cannot.")
+        f"{asked:.2f} v_max, turning at full speed); the command limiter slows them down "
+        "along their own direction (docs/algorithm.md), and still the robot did not reach "
+        f"the goal clear of the wall{also}.")
 
 
 def _linear_dual(done: Mapping[str, Done]) -> tuple[Row, list[FigurePlan]]:
