@@ -130,3 +130,21 @@ def test_a_scenario_file_declares_its_faults():
     s = summarize(run(sc))
     assert [f["kind"] for f in s["faults"]] == ["sensor_silent", "localisation_jump"]
     assert s["blind_steps"] == 5 and [f["steps"] for f in s["faults"]] == [5, 2]
+
+
+def test_mpc_casadi_run_injects_the_scenarios_solver_faults(tmp_path):
+    """Baseline: the command line wraps the controller (sim/interrupt.py, Guarded) and the
+    loop put its faulty backend on the wrapper, so `mpc-casadi run` never failed a solve."""
+    import json
+
+    import yaml
+
+    from mpc_casadi.cli import main
+
+    doc = scene([])
+    doc["faults"] = [{"kind": "solver_failure", "start": 2.0, "duration": 1.0}]
+    path = tmp_path / "faulty.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--no-plots"]) == 0
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["solver_failures"] == 5  # 1 s at tau = 0.2 s

@@ -11,6 +11,8 @@ is turned into the same error by :class:`Guarded`.
 
 from __future__ import annotations
 
+import copy
+
 import signal
 import threading
 from collections.abc import Iterator
@@ -65,7 +67,20 @@ class Guarded:
         self._controller = controller
 
     def __getattr__(self, name: str):
+        if name == "_controller":  # not set yet (copy.copy builds without __init__)
+            raise AttributeError(name)
         return getattr(self._controller, name)
+
+    @property
+    def backend(self):
+        return self._controller.backend
+
+    @backend.setter
+    def backend(self, value) -> None:
+        # The loop injects solver faults by replacing the backend of a copy of its
+        # controller: the copy must reach the controller that steps, not this wrapper.
+        self._controller = copy.copy(self._controller)
+        self._controller.backend = value
 
     def step(self, *args, **kwargs):
         try:
