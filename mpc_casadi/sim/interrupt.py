@@ -12,7 +12,6 @@ is turned into the same error by :class:`Guarded`.
 from __future__ import annotations
 
 import copy
-
 import signal
 import threading
 from collections.abc import Iterator
