@@ -51,6 +51,9 @@ class Outcome(enum.IntEnum):
     BLIND = 4
     """Braking within the acceleration limit: the sensor reports nothing (no data is not
     an empty scene)."""
+    HOLD = 5
+    """Braking within the acceleration limit on the caller's word: the ROS node's
+    watchdogs (stale odometry, a silent scan, no usable plan) or its plan's end."""
 
 
 @dataclass(frozen=True)
@@ -130,7 +133,7 @@ class Controller:
         obstacles: seen obstacles (n, 5) [x, y, vx, vy, r]; segments: walls (m, 2, 2);
         ``blind``: the sensor reported nothing this step (the robot brakes)."""
         if blind:
-            return self._brake(state, pose, xi0, Outcome.BLIND)
+            return self.brake(state, pose, xi0, Outcome.BLIND)
         st, n = self.settings, self.structure.horizon
         turn_ref, blocked = None, state.turn_blocked
         if self.turn is not None:
@@ -209,16 +212,16 @@ class Controller:
         return np.array(point_to_wheels(u[0], u[1], theta, st.epsilon, st.wheel_radius,
                                         st.wheel_distance))
 
-    def _brake(self, state: ControllerState, pose: np.ndarray, xi0: np.ndarray,
-               outcome: Outcome) -> tuple[StepOutput, ControllerState]:
-        """Brake within the acceleration limit, solving nothing."""
+    def brake(self, state: ControllerState, pose: np.ndarray, xi0: np.ndarray,
+              outcome: Outcome = Outcome.HOLD) -> tuple[StepOutput, ControllerState]:
+        """Brake within the acceleration limit, solving nothing (pose (3,), xi0: P (2,))."""
         st, n = self.settings, self.structure.horizon
         braking = brake_inputs(state.u_last, st.du_max, n)
         u, conflict = self._limit(braking[0], state.u_last, pose[2])
         predicted = path_of(xi0, braking, st.tau)
         planes = constraints.assemble(self.planes, predicted, np.zeros((0, 5)),
                                       np.zeros((0, 2, 2)))  # every slot inactive
-        result = StepResult.failed(self.structure, "not solved (blind)")
+        result = StepResult.failed(self.structure, f"not solved ({outcome.name.lower()})")
         out = StepOutput(u, self._wheels(u, pose[2]), outcome, result, planes, predicted,
                          False, conflict)
         return out, ControllerState(braking, u, state.failures, False, state.turn_blocked)

@@ -108,16 +108,37 @@ def ray_circle_distances(origin, directions, circles) -> np.ndarray:
     return np.where((disc >= 0.0) & (t >= 0.0), t, np.inf)
 
 
+def world_angles(spec: LaserSpec, theta: float) -> tuple[np.ndarray, np.ndarray]:
+    """The beams of a sensor at heading ``theta`` [rad] in the world frame, counter-clockwise
+    from -pi: their angles (n,) and, for each, its beam in the sensor's own order (n,)."""
+    angles = (spec.beam_angles() + theta + math.pi) % (2.0 * math.pi) - math.pi
+    order = np.argsort(angles, kind="stable")
+    return angles[order], order
+
+
+def placed(spec: LaserSpec, pose, sensor_ranges) -> Scan:
+    """A scan measured in the sensor's own beam order (``beam_angles``; a LaserScan
+    message's ``ranges``), placed at ``pose`` [x, y, theta] of the sensor: the scan
+    :func:`scan` would have returned there."""
+    pose = np.asarray(pose, dtype=float)
+    angles, order = world_angles(spec, pose[2])
+    return Scan(pose[:2].copy(), angles, np.asarray(sensor_ranges, dtype=float)[order])
+
+
+def sensor_ranges(spec: LaserSpec, theta: float, scan_: Scan) -> np.ndarray:
+    """The ranges of ``scan_`` (taken at heading ``theta``) in the sensor's own beam order,
+    the inverse of :func:`placed`."""
+    out = np.empty(spec.n_beams)
+    out[world_angles(spec, theta)[1]] = scan_.ranges
+    return out
+
+
 def scan(spec: LaserSpec, pose, segments, circles, rng: np.random.Generator | None) -> Scan:
     """Cast every beam from ``pose`` = [x, y, theta] against segments (m, 2, 2) and circles
     (k, 3) [x, y, r]. ``rng`` draws noise and dropouts (may be None when both are 0)."""
     pose = np.asarray(pose, dtype=float)
     origin = pose[:2].copy()
-    angles = spec.beam_angles() + pose[2]
-    angles = (angles + math.pi) % (2.0 * math.pi) - math.pi
-    # Keep the beam order counter-clockwise starting at -pi in the world frame.
-    order = np.argsort(angles, kind="stable")
-    angles = angles[order]
+    angles, _ = world_angles(spec, pose[2])
     directions = np.stack([np.cos(angles), np.sin(angles)], axis=1)
     ranges = np.full(len(angles), np.inf)
     if np.size(segments):

@@ -9,7 +9,9 @@ it turns the world (map segments, pedestrian circles) into what the controller t
 
 Clusters that belong to a moving track are left out of the lines (a line would hold a
 pedestrian still over the horizon); everything else, walls and still objects, becomes lines.
-The tracker's state goes in and comes out; nothing else is kept.
+The tracker's state goes in and comes out; nothing else is kept. :func:`perceive_scan` is
+the same pass on a scan already taken (the ROS node's), optionally with people tracked
+elsewhere in place of the tracker's objects.
 """
 
 from __future__ import annotations
@@ -62,6 +64,18 @@ def perceive(params: PerceptionParams, state: tracking.TrackerState, pose, posit
     world_segments (m, 2, 2); world_circles (k, 3) [x, y, r].
     """
     sc = laser.scan(params.laser, pose, world_segments, world_circles, rng)
+    return perceive_scan(params, state, sc, position, dt)
+
+
+def perceive_scan(params: PerceptionParams, state: tracking.TrackerState, sc: laser.Scan,
+                  position, dt: float, people: np.ndarray | None = None
+                  ) -> tuple[Perception, tracking.TrackerState]:
+    """The pass of :func:`perceive` on a scan already taken (a real sensor's).
+
+    ``people`` (n, 5) [x, y, vx, vy, r]: moving objects tracked elsewhere (a people
+    tracker's topic). They are the pass's ``obstacles`` instead of the tracker's, which is
+    left as it was, and the clusters they account for are kept out of the lines.
+    """
     seg_params = params.segmentation
     if params.laser.noise_std > seg_params.noise_std:
         seg_params = replace(seg_params, noise_std=params.laser.noise_std)
@@ -69,15 +83,33 @@ def perceive(params: PerceptionParams, state: tracking.TrackerState, pose, posit
     free = segmentation.free_edges(clusters, params.laser.n_beams)
     det, det_cluster = tracking.detect_objects(clusters, sc.origin, params.laser.angle_step,
                                                params.tracker.max_diameter, free)
-    state, track_of = tracking.update(state, det, dt, params.tracker)
-    moving = state.moving(params.tracker)
-    det_moving = np.zeros(len(det), dtype=bool)
-    det_moving[track_of >= 0] = moving[track_of[track_of >= 0]]
     is_static = np.ones(len(clusters), dtype=bool)
-    is_static[det_cluster[det_moving]] = False
+    if people is None:
+        state, track_of = tracking.update(state, det, dt, params.tracker)
+        moving = state.moving(params.tracker)
+        det_moving = np.zeros(len(det), dtype=bool)
+        det_moving[track_of >= 0] = moving[track_of[track_of >= 0]]
+        is_static[det_cluster[det_moving]] = False
+        obstacles = state.obstacles(params.tracker)
+    else:
+        obstacles = np.asarray(people, dtype=float).reshape(-1, 5)
+        is_static &= ~_explained(clusters, obstacles, params.tracker.gate)
     static = np.flatnonzero(is_static)
     chains, _ = segmentation.cluster_chains(clusters, seg_params, static)
     segs, chain_of = segmentation.chain_segments(chains)
     chosen = lines.select_lines(lines.chain_lines(segs, chain_of, position), params.n_lines)
-    out = Perception(sc, clusters, det, chains, chosen, state.obstacles(params.tracker))
-    return out, state
+    return Perception(sc, clusters, det, chains, chosen, obstacles), state
+
+
+def _explained(clusters: segmentation.Clusters, people: np.ndarray, margin: float
+               ) -> np.ndarray:
+    """(c,) whether every return of a cluster lies within ``margin`` [m] of one person's
+    outline: that cluster is the person, not structure."""
+    out = np.zeros(len(clusters), dtype=bool)
+    if len(people) == 0 or len(clusters) == 0:
+        return out
+    gap = (np.linalg.norm(clusters.points[:, None, :] - people[None, :, :2], axis=2)
+           - people[None, :, 4])  # (p, n): distance of each return to each outline
+    for c, (a, b) in enumerate(clusters.bounds):
+        out[c] = bool(np.any(np.all(np.abs(gap[a:b]) <= margin, axis=0)))
+    return out

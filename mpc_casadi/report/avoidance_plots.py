@@ -22,7 +22,8 @@ from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-from ..sim.loop import RunResult, segments_array  # noqa: E402
+from ..sim.loop import RunResult  # noqa: E402
+from ..sim.world import segments_array  # noqa: E402
 from .summary import obstacle_distances  # noqa: E402
 
 #: How far along T_new / T_ref to draw [s].

@@ -36,7 +36,7 @@ def _none_if_empty(x: np.ndarray, f) -> float | None:
 
 
 def goal_time(result: RunResult) -> float | None:
-    """Time P first met the run's end condition [s], from the log, as sim/loop.py checks
+    """Time P first met the run's end condition [s], from the log, as sim/reference.py checks
     it: ``goals``: every goal passed (``goal_index``); ``track``: the timed reference is
     over and P is within ``goal_tolerance`` of its last waypoint. None: never."""
     sc, log = result.scenario, result.log

@@ -22,7 +22,8 @@ import numpy as np  # noqa: E402
 from matplotlib.axes import Axes  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-from ..sim.loop import RunResult, segments_array  # noqa: E402
+from ..sim.loop import RunResult  # noqa: E402
+from ..sim.world import segments_array  # noqa: E402
 from .avoidance_plots import has_anchor_log, save_avoidance_plots  # noqa: E402
 from .perception_plots import save_scan_plots  # noqa: E402
 from .summary import obstacle_distances  # noqa: E402

@@ -1,7 +1,8 @@
 """The machine-readable summary of a run (``summary.json``, README "Command line").
 
 Every number is computed from the run's log, so anyone can recompute it from
-``log.npz``. Definitions (distances are centre to centre, at the control steps):
+``log.npz``; :func:`world_summary` is the part that needs only the world's side of it
+(what the simulator node computes for any controller). Definitions (distances are centre to centre, at the control steps):
 
 * ``collisions``: steps with distance < r_robot + r_obstacle, summed over obstacles.
 * ``min_clearance``: min over steps and obstacles of distance - r_robot - r_obstacle.
@@ -32,8 +33,9 @@ import numpy as np
 
 from ..base.geometry import point_segment_distance
 from ..control.controller import Outcome
-from ..sim.loop import RunResult, segments_array
+from ..sim.loop import RunResult
 from ..sim.reference import TimedPath
+from ..sim.world import segments_array
 
 
 def _finite_or_none(x: float) -> float | None:
@@ -68,8 +70,9 @@ def reverse_distance(pose: np.ndarray) -> float:
     return float(-along[along < 0].sum())
 
 
-def summarize(result: RunResult) -> dict:
-    """The summary dictionary of a run."""
+def world_summary(result: RunResult) -> dict:
+    """The part of the summary that needs only the world's side of the log (``t``,
+    ``pose``, ``p``, ``obstacles``): what a simulator sees of any controller."""
     sc, log = result.scenario, result.log
     steps = result.steps
     radii = np.array([o.radius for o in sc.obstacles])
@@ -83,17 +86,7 @@ def summarize(result: RunResult) -> dict:
         min_wall = wall - sc.robot.radius
     else:
         min_wall = math.inf
-
-    bound = max(sc.robot.v_max, -sc.robot.v_min) / sc.robot.wheel_radius
-    u = log["u"] if steps else np.zeros((0, 2))
-    du = np.abs(np.diff(np.vstack([np.zeros((1, 2)), u]), axis=0)) if steps else np.zeros((0, 2))
     err = tracking_errors(result)
-    outcome = log["outcome"] if steps else np.zeros(0, dtype=int)
-    loop_ms = log["loop_time"] * 1e3 if steps else np.zeros(0)
-
-    def stat(f, x):
-        return float(f(x)) if len(x) else None
-
     return {
         "scenario": sc.name,
         "steps": int(steps),
@@ -105,21 +98,38 @@ def summarize(result: RunResult) -> dict:
                                                       np.full(len(radii), np.inf))],
         "min_clearance": _finite_or_none(clearance.min()) if clearance.size else None,
         "min_wall_clearance": _finite_or_none(min_wall),
+        "tracking_rmse": float(np.sqrt(np.mean(err**2))) if len(err) else None,
+        "final_tracking_error": float(err[-1]) if len(err) else None,
+        "path_length": float(np.sum(np.linalg.norm(np.diff(log["pose"][:, :2], axis=0), axis=1)))
+        if steps > 1 else 0.0,
+        "reverse_distance": reverse_distance(log["pose"]) if steps > 1 else 0.0,
+    }
+
+
+def summarize(result: RunResult) -> dict:
+    """The summary dictionary of a run."""
+    sc, log = result.scenario, result.log
+    steps = result.steps
+    bound = max(sc.robot.v_max, -sc.robot.v_min) / sc.robot.wheel_radius
+    u = log["u"] if steps else np.zeros((0, 2))
+    du = np.abs(np.diff(np.vstack([np.zeros((1, 2)), u]), axis=0)) if steps else np.zeros((0, 2))
+    outcome = log["outcome"] if steps else np.zeros(0, dtype=int)
+    loop_ms = log["loop_time"] * 1e3 if steps else np.zeros(0)
+
+    def stat(f, x):
+        return float(f(x)) if len(x) else None
+
+    return world_summary(result) | {
         "max_wheel_speed_ratio": stat(np.max, np.abs(log["wheels_cmd"]).ravel() / bound)
         if steps else None,
         "max_acceleration": stat(np.max, du.max(axis=1) / sc.controller.tau) if steps else None,
         "acceleration_limit": sc.robot.a_max,
-        "tracking_rmse": stat(lambda e: np.sqrt(np.mean(e**2)), err),
-        "final_tracking_error": float(err[-1]) if len(err) else None,
-        "path_length": float(np.sum(np.linalg.norm(np.diff(log["pose"][:, :2], axis=0), axis=1)))
-        if steps > 1 else 0.0,
         "slack_max": stat(np.max, log["slack"].ravel()) if steps and log["slack"].size else 0.0,
         "solver_failures": int(np.sum(outcome != Outcome.SOLVED)),
         "fallbacks": int(np.sum(outcome == Outcome.FALLBACK)),
         "brakes": int(np.sum(outcome == Outcome.BRAKE)),
         "recoveries": int(np.sum(outcome == Outcome.RECOVERY)),
         "turn_steps": int(np.sum(log["turning"])) if steps else 0,
-        "reverse_distance": reverse_distance(log["pose"]) if steps > 1 else 0.0,
         "blind_steps": int(np.sum(outcome == Outcome.BLIND)),
         "limit_conflicts": int(np.sum(log["limit_conflict"])) if steps else 0,
         "faults": [{"kind": f.kind, "start": f.start, "duration": f.duration,

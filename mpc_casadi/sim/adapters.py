@@ -22,7 +22,7 @@ from ..problem.structure import MpcSettings, MpcStructure
 from ..problem.terminal import terminal_scalar
 from .config import Scenario, structure_of
 from .faults import Fault
-from .reference import TimedPath
+from .reference import Follower, TimedPath
 
 
 def structure(scenario: Scenario) -> MpcStructure:
@@ -59,18 +59,34 @@ def personal_space(scenario: Scenario) -> PersonalSpace | None:
     return PersonalSpace(passing_side=a.passing_side)
 
 
+def laser_spec(scenario: Scenario, exact: bool = False) -> laser.LaserSpec:
+    """The scenario's laser (``sensor``); ``exact``: without noise and dropouts."""
+    s = scenario.sensor
+    return laser.LaserSpec(range_max=s.range, resolution_deg=s.resolution_deg,
+                           noise_std=0.0 if exact else s.noise_std,
+                           dropout=0.0 if exact else s.dropout)
+
+
 def perception_params(scenario: Scenario) -> pipeline.PerceptionParams | None:
     """Perception settings of a scenario; None unless ``sensor.mode: laser``."""
     s = scenario.sensor
     if s.mode != "laser":
         return None
     return pipeline.PerceptionParams(
-        laser=laser.LaserSpec(range_max=s.range, resolution_deg=s.resolution_deg,
-                              noise_std=s.noise_std, dropout=s.dropout),
+        laser=laser_spec(scenario),
         segmentation=segmentation.SegmentationParams(noise_std=s.noise_std),
         tracker=tracking.TrackerParams(max_age=s.track_max_age),
         n_lines=scenario.controller.max_obstacle_constraints,
     )
+
+
+def follower(scenario: Scenario, waypoints=None) -> Follower:
+    """What the MPC tracks: the scenario's reference (or ``waypoints`` (M, 2) [m], a
+    plan's), timed at ``reference.speed`` or as goals (``reference.mode``)."""
+    r = scenario.reference
+    path = TimedPath.from_points(r.waypoints if waypoints is None else waypoints, r.speed)
+    return Follower(path, r.mode == "goals", r.goal_tolerance, scenario.controller.horizon,
+                    scenario.controller.tau)
 
 
 def anchor_loop(scenario: Scenario, path: TimedPath, steps: int) -> AnchorLoop | None:

@@ -1,11 +1,11 @@
 """Closed-loop simulation: plant, pedestrians, sensor, map, controller; every step recorded.
 
 A run is a function of its scenario (and the scenario's seed): :func:`run` builds the
-controller, then steps
+controller and the :class:`~.world.World`, then steps
 
 1. the pedestrians move (each by its model, ``sim/pedestrians/``); the sensor sees those
    within range;
-2. the reference window is taken (timed path, or the current goal);
+2. the reference window is taken (timed path, or the current goal: ``reference.Follower``);
 3. the controller computes a command (timed: this is the loop time);
 4. the plant saturates the wheel speeds and integrates the unicycle with RK4.
 
@@ -16,32 +16,28 @@ them, so the log is never lost.
 from __future__ import annotations
 
 import copy
-import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..base.model import point_position, rk4_unicycle, wheels_to_unicycle
+from ..base.model import point_position
 from ..control.controller import Controller, ControllerState, Outcome, StepOutput
 from ..perception.tracking import TrackerState
 from . import adapters, sensing
 from .config import Scenario
 from .faults import Fault, Faults, FaultyBackend
 from .pedestrians.constant_velocity import states_at
-from .pedestrians.crowd import Crowd, walkers_of
+from .pedestrians.crowd import walkers_of
 from .reference import TimedPath
+from .world import World
 
 
 def obstacle_states(scenario: Scenario, t: float) -> np.ndarray:
     """True obstacle states at time t if every pedestrian walked at constant velocity:
     (n, 5) [x, y, vx, vy, radius] (``sim/pedestrians/constant_velocity.py``)."""
     return states_at(walkers_of(scenario), t)
-
-
-def segments_array(scenario: Scenario) -> np.ndarray:
-    return np.array(scenario.map.segments, dtype=float).reshape(-1, 2, 2)
 
 
 @dataclass
@@ -137,19 +133,6 @@ class RunResult:
         return TimedPath.from_points(r.waypoints, r.speed)
 
 
-class _Goals:
-    """Goal regulation (thesis 5.3): the reference is the current goal until P reaches it."""
-
-    def __init__(self, waypoints, tolerance: float):
-        self.goals = np.asarray(waypoints, dtype=float).reshape(-1, 2)
-        self.tolerance = tolerance
-
-    def advance(self, index: int, p: np.ndarray) -> int:
-        while index < len(self.goals) and np.linalg.norm(p - self.goals[index]) <= self.tolerance:
-            index += 1
-        return index
-
-
 def run(scenario: Scenario, controller: Controller | None = None,
         progress: Callable[[int, int], None] | None = None,
         faults: Sequence[Fault] | None = None) -> RunResult:
@@ -160,56 +143,42 @@ def run(scenario: Scenario, controller: Controller | None = None,
     if injected:  # the solver faults act through the backend; the caller's is not changed
         ctrl = copy.copy(ctrl)
         ctrl.backend = FaultyBackend(ctrl.backend, injected)
-    rob, c, sim = scenario.robot, scenario.controller, scenario.simulation
-    rng = np.random.default_rng(sim.seed)
-    tau, n = c.tau, c.horizon
-    path = TimedPath.from_points(scenario.reference.waypoints, scenario.reference.speed)
-    goals = _Goals(scenario.reference.waypoints, scenario.reference.goal_tolerance)
-    goal_mode = scenario.reference.mode == "goals"
-    segments = segments_array(scenario)
+    rob, c = scenario.robot, scenario.controller
+    tau = c.tau
+    follower = adapters.follower(scenario)
+    path, goal_mode = follower.path, follower.goals_mode
     steps = int(round(scenario.duration / tau))
     log = RunLog()
     state: ControllerState = ctrl.initial_state()
-    pose = np.array(rob.start, dtype=float)
     goal_index, time_to_goal, error = 0, None, None
-    w_max, w_min = rob.v_max / rob.wheel_radius, rob.v_min / rob.wheel_radius
     anchor = adapters.anchor_loop(scenario, path, steps) if not goal_mode else None
     perception = adapters.perception_params(scenario)  # None: ground truth
     tracker = TrackerState.empty()  # run state of the laser's tracker
     snapshots: dict = {}
-    crowd = Crowd(scenario)
-    true_obs = crowd.reset()  # the pedestrians' states at t (n, 5)
+    world = World(scenario)
+    segments = world.segments
 
     try:
         for k in range(steps):
             t = k * tau
-            p = point_position(pose, rob.epsilon)
-            visible = np.linalg.norm(true_obs[:, :2] - pose[:2], axis=1) <= scenario.sensor.range
-            seen, seen_index, walls = true_obs[visible].copy(), np.flatnonzero(visible), segments
+            pose, true_obs, p = world.pose, world.obstacles, world.p
+            visible = world.visible()
             if perception is not None:  # laser: tracked objects and perceived lines
-                sensed, tracker = sensing.sense(perception, tracker, pose, p, tau, segments,
-                                                true_obs, rng)
+                sensed, tracker = sensing.sense(perception, tracker, world.scan(perception.laser),
+                                                p, tau)
                 seen, walls = sensed.obstacles, sensed.segments
                 seen_index = sensing.label_tracks(seen, true_obs)  # for the log only
                 snapshots = sensing.keep_snapshots(snapshots, t, sensed, pose, true_obs,
                                                    segments, rob.radius)
-            elif scenario.sensor.noise_std > 0 and len(seen):
-                seen[:, :2] += rng.normal(0.0, scenario.sensor.noise_std, (len(seen), 2))
+            else:
+                (seen, seen_index), walls = world.ground_truth(), segments
             # What the controller is given: faults act here (the plant is not touched).
             injected.now = t
             seen, walls, blind = injected.sense(t, pose, seen, walls)
             measured = injected.localise(t, pose)
             p_measured = point_position(measured, rob.epsilon)
 
-            if goal_mode:
-                goal_index = goals.advance(goal_index, p)
-                target = goals.goals[min(goal_index, len(goals.goals) - 1)]
-                window = np.tile(target, (n + 1, 1))
-                done = goal_index >= len(goals.goals)
-            else:
-                window = path.window(t, n, tau)
-                done = t >= path.duration and np.linalg.norm(p - path.waypoints[-1]) <= (
-                    scenario.reference.goal_tolerance)
+            window, goal_index, done = follower.follow(t, p, goal_index)
             if done:  # this step is still computed and logged: the log ends at the goal
                 time_to_goal = t
 
@@ -219,10 +188,7 @@ def run(scenario: Scenario, controller: Controller | None = None,
             out, state = ctrl.step(state, measured, p_measured, window, seen, walls, blind)
             loop_time = time.perf_counter() - start
 
-            # The plant: wheel speeds saturated at the motors, unicycle integrated finely.
-            wheels = np.clip(out.wheels, w_min, w_max)
-            v, omega = wheels_to_unicycle(wheels[0], wheels[1], rob.wheel_radius,
-                                          rob.wheel_distance)
+            wheels, v, omega = world.wheels(out.wheels)  # saturated at the motors
             log.append(t=t, pose=pose, p=p, ref=path.at(t) if not goal_mode else window[0],
                        window=window, out=out, wheels=wheels, true_obs=true_obs,
                        visible=visible, loop_time=loop_time, goal_index=goal_index,
@@ -231,11 +197,7 @@ def run(scenario: Scenario, controller: Controller | None = None,
                 _log_anchor(log, record)
             if done:
                 break
-            # The pedestrians walk on while the robot moves (its velocity over the step).
-            heading = (math.cos(pose[2]), math.sin(pose[2]))
-            true_obs = crowd.step(tau, np.array([*pose[:2], v * heading[0], v * heading[1],
-                                                 rob.radius]))
-            pose = rk4_unicycle(pose, v, omega, tau, sim.substeps)
+            world.advance(v, omega)
             if progress is not None:
                 progress(k + 1, steps)
     except Exception as err:  # keep the log: the caller writes it with the error

@@ -1,7 +1,7 @@
 """The global planner's reference: waypoints timed at constant speed, or a list of goals.
 
 A reference is sampled at the controller's period: the MPC at step k tracks
-xi_ref(k..k+N). Past its end, a timed reference stays at its last point.
+xi_ref(k..k+N) (:class:`Follower`). Past its end, a timed reference stays at its last point.
 """
 
 from __future__ import annotations
@@ -63,3 +63,36 @@ class TimedPath:
         d = point_segment_distance(points[:, None, :], self.waypoints[None, :-1],
                                    self.waypoints[None, 1:])
         return d.min(axis=1)
+
+
+@dataclass(frozen=True)
+class Follower:
+    """What the MPC tracks at each step: the timed path's window (``track``), or the
+    current goal held over the horizon (``goals``, thesis 5.3: the reference is the goal
+    until P reaches it, then the next)."""
+
+    path: TimedPath
+    """The waypoints; timed at their speed in ``track`` mode."""
+    goals_mode: bool
+    tolerance: float
+    """Distance of P to the end (or a goal) that counts as reached [m]."""
+    horizon: int
+    tau: float
+    """Controller period [s]."""
+
+    def follow(self, t: float, p: np.ndarray, goal_index: int
+               ) -> tuple[np.ndarray, int, bool]:
+        """(xi_ref (N+1, 2), the goal index, whether the end is reached) at time t [s] with
+        P at ``p``. A timed path ends when its time is over and P is at its last point."""
+        n = self.horizon
+        if self.goals_mode:
+            goals = self.path.waypoints
+            while goal_index < len(goals) and np.linalg.norm(p - goals[goal_index]) <= (
+                    self.tolerance):
+                goal_index += 1
+            target = goals[min(goal_index, len(goals) - 1)]
+            return np.tile(target, (n + 1, 1)), goal_index, goal_index >= len(goals)
+        window = self.path.window(t, n, self.tau)
+        done = t >= self.path.duration and np.linalg.norm(p - self.path.waypoints[-1]) <= (
+            self.tolerance)
+        return window, goal_index, bool(done)

@@ -1,9 +1,9 @@
 """The simulator's side of perception: one sensing step, and what is kept for plots.
 
 With ``sensor.mode: laser`` the closed loop calls :func:`sense` each control step instead
-of reading ground truth: the laser scans the map and the pedestrians, the tracker's state
-(carried by the loop as run state) is updated, and the controller gets tracked objects and
-the chosen line segments.
+of reading ground truth: the laser scans the map and the pedestrians (``World.scan``), the
+tracker's state (carried by the loop as run state) is updated, and the controller gets
+tracked objects and the chosen line segments.
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..base.geometry import point_segment_distance
-from ..perception import pipeline, tracking
+from ..perception import laser, pipeline, tracking
 
 
 @dataclass(frozen=True)
@@ -27,13 +27,11 @@ class Sensed:
     perception: pipeline.Perception
 
 
-def sense(params: pipeline.PerceptionParams, state: tracking.TrackerState, pose, p, dt: float,
-          map_segments: np.ndarray, true_obstacles: np.ndarray,
-          rng: np.random.Generator) -> tuple[Sensed, tracking.TrackerState]:
-    """Scan the map and the pedestrians (true_obstacles (n, 5) [x, y, vx, vy, r]) from the
-    axle pose, place the lines for P = ``p``, and update the tracker."""
-    circles = np.asarray(true_obstacles, dtype=float).reshape(-1, 5)[:, [0, 1, 4]]
-    out, state = pipeline.perceive(params, state, pose, p, dt, map_segments, circles, rng)
+def sense(params: pipeline.PerceptionParams, state: tracking.TrackerState, scan: laser.Scan,
+          p, dt: float) -> tuple[Sensed, tracking.TrackerState]:
+    """Perceive ``scan`` (``World.scan``), place the lines for P = ``p``, and update the
+    tracker by ``dt`` [s]."""
+    out, state = pipeline.perceive_scan(params, state, scan, p, dt)
     return Sensed(out.obstacles, out.segments, out), state
 
 

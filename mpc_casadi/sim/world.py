@@ -1,0 +1,92 @@
+"""The world of a scenario: the robot's plant, the pedestrians, the map and the sensors.
+
+Everything the controller does not own. The closed loop (``sim/loop.py``) and the
+simulator node (``mpc_casadi/ros/sim_node.py``) both step a :class:`World`: sense, take a
+command as wheel speeds, advance one controller period. Random draws (sensor noise) come
+from one generator seeded by ``simulation.seed``, in the order the loop makes them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..base.model import point_position, rk4_unicycle, wheels_to_unicycle
+from ..perception import laser
+from .config import Scenario
+from .pedestrians.crowd import Crowd
+
+
+def segments_array(scenario: Scenario) -> np.ndarray:
+    """The map's wall segments (m, 2, 2) [m]."""
+    return np.array(scenario.map.segments, dtype=float).reshape(-1, 2, 2)
+
+
+class World:
+    """A scenario's world at time ``t``: the robot's axle pose and the pedestrians' states."""
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        self.rng = np.random.default_rng(scenario.simulation.seed)
+        self.segments = segments_array(scenario)
+        self.crowd = Crowd(scenario)
+        self.obstacles = self.crowd.reset()
+        """True pedestrian states (n, 5) [x, y, vx, vy, r]."""
+        self.pose = np.array(scenario.robot.start, dtype=float)
+        """Axle pose [x m, y m, theta rad]."""
+        self.k = 0
+        """Controller periods so far."""
+        rob = scenario.robot
+        self.wheel_bounds = (rob.v_min / rob.wheel_radius, rob.v_max / rob.wheel_radius)
+
+    @property
+    def t(self) -> float:
+        """Time [s] (k tau, not a running sum: no drift over a long run)."""
+        return self.k * self.scenario.controller.tau
+
+    @property
+    def p(self) -> np.ndarray:
+        """Position of P (2,) [m]."""
+        return point_position(self.pose, self.scenario.robot.epsilon)
+
+    def visible(self) -> np.ndarray:
+        """(n,) the pedestrians within ``sensor.range`` of the robot's centre."""
+        d = np.linalg.norm(self.obstacles[:, :2] - self.pose[:2], axis=1)
+        return d <= self.scenario.sensor.range
+
+    def ground_truth(self) -> tuple[np.ndarray, np.ndarray]:
+        """What an exact sensor sees (``sensor.mode: ground_truth``): the visible
+        pedestrians (k, 5), their positions noisy by ``sensor.noise_std``, and their
+        scenario indices (k,)."""
+        visible = self.visible()
+        seen = self.obstacles[visible].copy()
+        noise = self.scenario.sensor.noise_std
+        if noise > 0 and len(seen):
+            seen[:, :2] += self.rng.normal(0.0, noise, (len(seen), 2))
+        return seen, np.flatnonzero(visible)
+
+    def scan(self, spec: laser.LaserSpec) -> laser.Scan:
+        """One laser scan from the axle centre of the walls and the pedestrians."""
+        return laser.scan(spec, self.pose, self.segments, self.obstacles[:, [0, 1, 4]],
+                          self.rng)
+
+    def wheels(self, commanded: np.ndarray) -> tuple[np.ndarray, float, float]:
+        """The wheel speeds the motors give for a command (saturated), and the unicycle's
+        (v [m/s], omega [rad/s]) they make."""
+        rob = self.scenario.robot
+        wheels = np.clip(commanded, *self.wheel_bounds)
+        v, omega = wheels_to_unicycle(wheels[0], wheels[1], rob.wheel_radius,
+                                      rob.wheel_distance)
+        return wheels, float(v), float(omega)
+
+    def advance(self, v: float, omega: float) -> None:
+        """One controller period: the pedestrians walk on while the robot moves (its
+        velocity over the step), and the unicycle is integrated finely."""
+        tau = self.scenario.controller.tau
+        heading = (math.cos(self.pose[2]), math.sin(self.pose[2]))
+        robot = np.array([*self.pose[:2], v * heading[0], v * heading[1],
+                          self.scenario.robot.radius])
+        self.obstacles = self.crowd.step(tau, robot)
+        self.pose = rk4_unicycle(self.pose, v, omega, tau, self.scenario.simulation.substeps)
+        self.k += 1
