@@ -2,7 +2,8 @@
 
 Every number is computed from the run's log, so anyone can recompute it from
 ``log.npz``; :func:`world_summary` is the part that needs only the world's side of it
-(what the simulator node computes for any controller). Definitions (distances are centre to centre, at the control steps):
+(what the simulator node computes for any controller). Definitions (distances are centre
+to centre, at the control steps):
 
 * ``collisions``: steps with distance < r_robot + r_obstacle, summed over obstacles.
 * ``min_clearance``: min over steps and obstacles of distance - r_robot - r_obstacle.
