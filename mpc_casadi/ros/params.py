@@ -1,0 +1,224 @@
+"""The controller node's parameters, validated once at ``configure`` (docs/ros2.md).
+
+A ROS params file (``ros__parameters``) holds names in Nav2's style where Nav2 has one
+(``controller_frequency``, ``odom_topic``, ``robot_radius``, ``xy_goal_tolerance``, ...)
+and the scenario file's ``robot``, ``controller`` and ``avoidance`` sections as they are
+(nested mappings, ROS parameter names ``robot.radius``, ``controller.horizon``, ...), so a
+tuned scenario carries over to the robot unchanged. The sections are checked by the
+scenario's own models (``sim/config.py``) with the same strictness, and a mistake is one
+line naming the file, the key and what was expected.
+
+Nothing here imports ROS: the node hands :func:`from_parameters` its parameters as a
+plain ``{name: value}`` mapping.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import field
+from typing import Annotated, Any
+
+from pydantic import ConfigDict, Field, TypeAdapter, ValidationError
+from pydantic.dataclasses import dataclass
+
+from ..sim.config import (
+    AvoidanceConfig,
+    ControllerConfig,
+    ReferenceConfig,
+    ReferenceMode,
+    RobotConfig,
+    Scenario,
+    SensorConfig,
+    Size,
+)
+from ..sim.scenario_file import ScenarioError, describe, not_plain
+
+_STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+#: Parameters rclpy declares on every node itself; they are its, not ours.
+ROS_OWN = ("use_sim_time", "start_type_description_service")
+#: Prefixes of parameters that configure ROS itself (QoS overrides).
+ROS_OWN_PREFIXES = ("qos_overrides.",)
+
+Topic = Annotated[str, Field(min_length=1, max_length=256)]
+Seconds = Annotated[float, Field(gt=0, le=1e3)]
+
+
+@dataclass(config=_STRICT)
+class NodeParams:
+    """Everything the controller node is configured with; defaults in brackets."""
+
+    controller_frequency: Annotated[float, Field(ge=0.1, le=1000)] | None = None
+    """Rate of the control timer [Hz] (Nav2's name). The MPC's period is its inverse, so it
+    sets ``controller.tau``; given with ``controller.tau``, the two must agree. Within
+    [0.1, 1000] Hz, as tau is within [1 ms, 10 s]. [1 / controller.tau]"""
+    robot_radius: Size | None = None
+    """Radius of the circle enclosing the robot [m] (Nav2's costmap name); sets
+    ``robot.radius``, and must agree with it when both are given. [robot.radius]"""
+    desired_linear_vel: Annotated[float, Field(gt=0, le=100)] = 0.36
+    """Speed the plan is timed at [m/s] (Nav2's Regulated Pure Pursuit name; the
+    scenario's ``reference.speed``). [0.36]"""
+    xy_goal_tolerance: Annotated[float, Field(gt=0, le=100)] = 0.1
+    """Distance of P to the plan's end (or to a goal) that counts as reached [m] (Nav2's
+    goal checker name; the scenario's ``reference.goal_tolerance``). [0.1]"""
+    plan_mode: ReferenceMode = "track"
+    """``track``: the plan is a path timed at ``desired_linear_vel`` from the first control
+    step on it; ``goals``: each pose of the plan is a goal in turn (the scenario's
+    ``reference.mode``). [track]"""
+    odom_topic: Topic = "odom"
+    """``nav_msgs/Odometry``: the robot's axle pose, in the plan's frame. [odom]"""
+    scan_topic: Topic = "scan"
+    """``sensor_msgs/LaserScan``, sensor-data QoS: segmented into lines and tracked. [scan]"""
+    plan_topic: Topic = "plan"
+    """``nav_msgs/Path`` to follow. [plan]"""
+    plan_transient_local: bool = True
+    """Subscribe to the plan transient-local (latched), as the simulator node publishes
+    it; ``false`` to hear a volatile publisher such as Nav2's planner_server. [true]"""
+    people_topic: str = ""
+    """``sensor_msgs/PointCloud2`` of people tracked elsewhere (fields x, y, vx, vy,
+    radius, id): they replace our tracker's moving objects. Empty: none. [""]"""
+    cmd_vel_topic: Topic = "cmd_vel"
+    """Where the command goes. [cmd_vel]"""
+    enable_stamped_cmd_vel: bool = False
+    """Publish ``geometry_msgs/TwistStamped`` instead of ``Twist`` (Nav2's name). [false]"""
+    robot_base_frame: Topic = "base_link"
+    """Frame of a stamped command (Nav2's name). [base_link]"""
+    odom_timeout: Seconds = 0.5
+    """Odometry older than this makes the node brake [s]. [0.5]"""
+    scan_timeout: Seconds = 0.5
+    """A scan (or people message) older than this makes the node brake [s]. [0.5]"""
+    laser_pose: tuple[Annotated[float, Field(ge=-100, le=100)],
+                      Annotated[float, Field(ge=-100, le=100)],
+                      Annotated[float, Field(ge=-10, le=10)]] = (0.0, 0.0, 0.0)
+    """The laser's pose on the robot [x m, y m, yaw rad] from the axle centre (there is
+    no tf here). [0, 0, 0]"""
+    scan_noise_std: Annotated[float, Field(ge=0, le=10)] = 0.0
+    """Range noise of the laser [m], widening the segmentation's thresholds (the
+    scenario's ``sensor.noise_std``). [0]"""
+    track_max_age: Seconds = 3.0
+    """A track unseen for longer than this expires [s] (``sensor.track_max_age``). [3]"""
+    cache_dir: str = ""
+    """Folder of compiled solvers; empty: ``$MPC_CASADI_CODEGEN_CACHE`` or the cache
+    folder. [""]"""
+    robot: RobotConfig = field(default_factory=RobotConfig)
+    """The scenario's ``robot`` section (its ``start`` is not used: odometry says where
+    the robot is)."""
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    """The scenario's ``controller`` section."""
+    avoidance: AvoidanceConfig = field(default_factory=AvoidanceConfig)
+    """The scenario's ``avoidance`` section."""
+
+    def __post_init__(self) -> None:
+        if self.avoidance.anchor_points and self.plan_mode == "goals":
+            raise ValueError("avoidance.anchor_points: the anchor-point generator bends a "
+                             "timed plan; expected plan_mode: track, or anchor_points: "
+                             "false with goals")
+
+    @property
+    def frequency(self) -> float:
+        """Rate of the control timer [Hz]."""
+        return 1.0 / self.controller.tau
+
+
+_ADAPTER = TypeAdapter(NodeParams)
+
+
+def _nested(values: dict[str, Any], source: str) -> dict[str, Any]:
+    """``{"robot.radius": 0.4}`` -> ``{"robot": {"radius": 0.4}}``; ROS arrays as lists."""
+    out: dict[str, Any] = {}
+    for name in sorted(values):
+        value = values[name]
+        if not isinstance(value, str | bytes) and hasattr(value, "__len__"):
+            value = list(value)  # array.array of a ROS double or integer array
+        *parents, leaf = name.split(".")
+        where = out
+        for i, part in enumerate(parents):
+            where = where.setdefault(part, {})
+            if not isinstance(where, dict):
+                raise ScenarioError(f"{source}: {'.'.join(parents[:i + 1])}: is a value and "
+                                    "a section at once; expected one of them")
+        if isinstance(where.get(leaf), dict):
+            raise ScenarioError(f"{source}: {name}: is a value and a section at once; "
+                                "expected one of them")
+        where[leaf] = value
+    return out
+
+
+def _validated(data: dict[str, Any], source: str) -> NodeParams:
+    problem = not_plain(data)
+    if problem:
+        raise ScenarioError(f"{source}: {problem}")
+    try:
+        return _ADAPTER.validate_json(json.dumps(data), strict=True)
+    except ValidationError as err:
+        raise ScenarioError(describe(source, err)) from None
+
+
+def from_parameters(values: dict[str, Any], source: str = "parameters") -> NodeParams:
+    """The node's parameters from ``{name: value}`` (ROS's own dropped); raise
+    :class:`~mpc_casadi.sim.scenario_file.ScenarioError` with one line naming ``source``
+    (the params file), the key and what was expected."""
+    ours = {k: v for k, v in values.items()
+            if k not in ROS_OWN and not k.startswith(ROS_OWN_PREFIXES)}
+    params = _validated(_nested(ours, source), source)
+    given_tau = "controller.tau" in ours
+    if params.controller_frequency is not None:
+        tau = 1.0 / params.controller_frequency
+        if given_tau and not math.isclose(tau, params.controller.tau, rel_tol=1e-9):
+            raise ScenarioError(
+                f"{source}: controller_frequency: {params.controller_frequency:g} Hz "
+                f"disagrees with controller.tau = {params.controller.tau:g} s; expected "
+                "1 / controller.tau, or only one of them")
+        params = dataclasses.replace(
+            params, controller=dataclasses.replace(params.controller, tau=tau))
+    if params.robot_radius is not None:
+        if "robot.radius" in ours and params.robot_radius != params.robot.radius:
+            raise ScenarioError(
+                f"{source}: robot_radius: {params.robot_radius:g} m disagrees with "
+                f"robot.radius = {params.robot.radius:g} m; expected the same, or only one")
+        params = dataclasses.replace(
+            params, robot=dataclasses.replace(params.robot, radius=params.robot_radius))
+    return params
+
+
+def scenario_of(params: NodeParams) -> Scenario:
+    """The node's settings as a scenario without a world, for the simulator layer's
+    adapters (``sim/adapters.py``); the plan replaces its one-point reference."""
+    return Scenario(
+        name="ros", reference=ReferenceConfig(
+            waypoints=[(0.0, 0.0)], speed=params.desired_linear_vel, mode=params.plan_mode,
+            goal_tolerance=params.xy_goal_tolerance),
+        robot=params.robot, controller=params.controller, avoidance=params.avoidance,
+        sensor=SensorConfig(mode="laser", noise_std=params.scan_noise_std,
+                            track_max_age=params.track_max_age))
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def params_of_scenario(scenario: Scenario, node: str = "mpc_casadi_controller",
+                       use_sim_time: bool = True) -> dict[str, Any]:
+    """A params file's content for the controller node running ``scenario``'s controller
+    (against the simulator node: sim time, people from its ``people`` topic when the
+    scenario senses ground truth), ready for ``yaml.safe_dump``."""
+    s = scenario.sensor
+    values: dict[str, Any] = {
+        "use_sim_time": use_sim_time,
+        "desired_linear_vel": scenario.reference.speed,
+        "xy_goal_tolerance": scenario.reference.goal_tolerance,
+        "plan_mode": scenario.reference.mode,
+        "people_topic": "people" if s.mode == "ground_truth" else "",
+        "scan_noise_std": s.noise_std,
+        "track_max_age": s.track_max_age,
+        "robot": dataclasses.asdict(scenario.robot),
+        "controller": dataclasses.asdict(scenario.controller),
+        "avoidance": dataclasses.asdict(scenario.avoidance),
+    }
+    return {node: {"ros__parameters": _plain(values)}}
