@@ -190,9 +190,10 @@ class ControllerNode(LifecycleNode):
     def _tick(self) -> None:
         now = self.get_clock().now().nanoseconds
         tick = self.pilot.tick(now * 1e-9)
-        if tick.log is not None:
-            log = self.get_logger()
-            (log.warning if tick.log.startswith("braking") else log.info)(tick.log)
+        if tick.log is not None and tick.log.startswith("braking"):
+            self.get_logger().warning(tick.log)
+        elif tick.log is not None:  # rclpy wants one severity per call site
+            self.get_logger().info(tick.log)
         if tick.publish:
             self._publish_command(tick.v, tick.omega)
         latency = None

@@ -23,6 +23,8 @@ from typing import Annotated, Any
 from pydantic import ConfigDict, Field, TypeAdapter, ValidationError
 from pydantic.dataclasses import dataclass
 
+from ..base.errors import excerpt, short_path
+from ..sim import scenario_file
 from ..sim.config import (
     AvoidanceConfig,
     ControllerConfig,
@@ -222,3 +224,45 @@ def params_of_scenario(scenario: Scenario, node: str = "mpc_casadi_controller",
         "avoidance": dataclasses.asdict(scenario.avoidance),
     }
     return {node: {"ros__parameters": _plain(values)}}
+
+
+def _mixed_list(value: Any, at: str) -> str | None:
+    """Where a list mixes value types (ROS parameters need one type per list)."""
+    if isinstance(value, dict):
+        for key, item in value.items():
+            found = _mixed_list(item, f"{at}.{key}" if at else str(key))
+            if found:
+                return found
+    elif isinstance(value, list) and len({type(v) for v in value}) > 1:
+        kinds = " and ".join(sorted({type(v).__name__ for v in value}))
+        return (f"{at}: {excerpt(value)} mixes {kinds}; a ROS parameter list has one type "
+                "(write 0.0, not 0, in a list of numbers)")
+    return None
+
+
+def read_params_file(path: str) -> dict[str, Any]:
+    """A ROS params file, checked before ROS reads it (which says less): readable YAML
+    within the scenario file's bounds, each list of one type. Returns ``{node: its
+    parameters}``; raises :class:`ScenarioError` with one line."""
+    where = short_path(path)
+    data = scenario_file.read(path)
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{where}: expected a mapping of node names at the top level")
+    out = {}
+    for node, section in data.items():
+        params = section.get("ros__parameters") if isinstance(section, dict) else None
+        if not isinstance(params, dict):
+            raise ScenarioError(f"{where}: {excerpt(node)}: expected a ros__parameters mapping")
+        problem = _mixed_list(params, "")
+        if problem:
+            raise ScenarioError(f"{where}: {problem}")
+        out[str(node)] = params
+    return out
+
+
+def sections_for(files: dict[str, dict[str, Any]], node: str) -> list[str]:
+    """The sections of the params ``files`` (``{file: read_params_file(file)}``) that apply
+    to the node whose fully qualified name is ``node`` (ROS's: its name, with or without
+    the leading slash, or a wildcard)."""
+    names = {node, node.lstrip("/"), "/**", "**"}
+    return [f"{f}: {n}" for f, sections in files.items() for n in sections if n in names]

@@ -92,7 +92,8 @@ class SimNode(Node):
         reliable = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self._clock_pub = self.create_publisher(Clock, "/clock", reliable) if clock != "wall" else None
+        self._clock_pub = (self.create_publisher(Clock, "/clock", reliable)
+                           if clock != "wall" else None)
         self._odom_pub = self.create_publisher(Odometry, "odom", qos_profile_sensor_data)
         self._scan_pub = self.create_publisher(LaserScan, "scan", qos_profile_sensor_data)
         self._people_pub = (self.create_publisher(PointCloud2, "people", qos_profile_sensor_data)
