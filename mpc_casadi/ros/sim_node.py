@@ -10,11 +10,12 @@ speeds saturated at the motors, the unicycle integrated with RK4 (``sim/world.py
 
 Time, ``clock``:
 
-* ``lockstep`` (the default): one controller period per command. Until the first
-  command the world holds at t = 0 while the clock runs in real time (the controller is
-  starting: a scenario's pedestrians are timed from the robot's start); after it, the
-  clock steps by tau as soon as a command arrives, or after ``answer_timeout`` wall
-  seconds without one (the last command held). Deterministic with a controller that
+* ``lockstep`` (the default): one controller period per command: the clock steps by tau
+  as soon as a command arrives, or after ``answer_timeout`` wall seconds without one
+  (the last command held). The clock starts at one period, so a controller activated
+  before the simulator (at time 0) ticks at once; until the first command the world
+  holds at t = 0 (a scenario's pedestrians are timed from the robot's start) while the
+  clock still steps every ``answer_timeout``. Deterministic with a controller that
   answers each step, and as fast as the two can go.
 * ``real_time``: one period every tau / ``real_time_factor`` wall seconds, the latest
   command held.
@@ -79,9 +80,11 @@ class SimNode(Node):
         self.tau_ns = round(scenario.controller.tau * 1e9)
         self.steps = int(round(scenario.duration / scenario.controller.tau))
         self.answer_timeout = answer_timeout
-        self.clock_ns = 0
+        self.clock_ns = self.tau_ns if clock == "lockstep" else 0
         self.started = clock != "lockstep"
         self.finished = False
+        self.held = 0
+        """Lockstep periods stepped without an answer (``answer_timeout``)."""
         self.result: RunResult | None = None
         self._goal_index, self._time_to_goal = 0, None
         self._command = (0.0, 0.0)
@@ -118,11 +121,17 @@ class SimNode(Node):
             return
         if self.clock_mode != "lockstep":
             self._step()
-        elif not self.started:  # the controller is starting: time runs, the world holds
+        elif time.monotonic() - self._waiting_since <= self.answer_timeout:
+            return
+        elif not self.started:  # no controller yet: time runs, the world holds
             self.clock_ns += self.tau_ns
             self._publish()
-        elif time.monotonic() - self._waiting_since > self.answer_timeout:
-            self._step()  # no answer: the last command held
+        else:  # no answer: the last command held
+            self.held += 1
+            self.get_logger().warning(
+                f"no command for {self.answer_timeout:g} s: the last one held "
+                f"({self.held} step(s) so far)", throttle_duration_sec=10.0)
+            self._step()
 
     def _on_command(self, msg: Twist | TwistStamped) -> None:
         self._command = convert.command_values(msg)
