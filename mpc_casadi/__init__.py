@@ -3,7 +3,7 @@
 The package is layered; each layer imports only from the ones below it (checked by
 import-linter, ``pyproject.toml``)::
 
-    cli                 the mpc-casadi command
+    cli | ros           the mpc-casadi command | the ROS 2 nodes (the optional 'ros' extra)
     bench               the benchmarks behind `mpc-casadi bench`
     campaign            generated episodes on Dask, their store and report
     report              summary.json, plots, the output folder

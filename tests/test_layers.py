@@ -23,6 +23,10 @@ LATE_IMPORTS = {
     ("sim/pedestrians/orca.py", "rvo2"),  # the optional 'crowds' extra
     ("sim/pedestrians/social_force.py", "pysocialforce"),  # the optional 'crowds' extra
     ("campaign/command.py", ".runner"),  # Dask: the optional 'crowds' extra
+    ("ros/command.py", "rclpy"),  # the optional 'ros' extra
+    ("ros/command.py", "rclpy.executors"),  # the optional 'ros' extra
+    ("ros/command.py", "rclpy.signals"),  # the optional 'ros' extra
+    ("ros/command.py", "."),  # the nodes, which import the 'ros' extra's messages
 }
 
 
@@ -98,7 +102,7 @@ def test_readme_layout_table_matches_the_tree():
 
 def test_package_docstring_draws_every_layer():
     doc = (PACKAGE / "__init__.py").read_text()
-    for layer in ("cli", "bench", "campaign", "report", "sim", "control", "codegen",
+    for layer in ("cli", "ros", "bench", "campaign", "report", "sim", "control", "codegen",
                   "solvers", "anchor", "perception", "problem", "base"):
         assert re.search(rf"\b{layer}\b", doc), layer
 
