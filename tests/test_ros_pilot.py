@@ -1,0 +1,79 @@
+"""The controller node's step without ROS (``mpc_casadi/ros/pilot.py``): the plan's end
+stops the robot within the acceleration limit, a scan is placed at its own stamp, and a
+sensor-order scan is the simulator's scan."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mpc_casadi.base.model import point_position, rk4_unicycle
+from mpc_casadi.control.controller import Outcome
+from mpc_casadi.perception import laser
+from mpc_casadi.ros.params import from_parameters, scenario_of
+from mpc_casadi.ros.pilot import Pilot, PoseHistory
+from mpc_casadi.sim import adapters
+
+SPEC = laser.LaserSpec(range_max=10.0, resolution_deg=1.0)
+
+
+def _pilot(**values) -> Pilot:
+    params = from_parameters(values)
+    return Pilot(params, adapters.build_controller(scenario_of(params), notify=lambda m: None))
+
+
+def test_the_plans_end_stops_the_robot_within_the_acceleration_limit_and_says_so_once():
+    pilot = _pilot(**{"controller.horizon": 10})
+    tau, a_max = pilot.ctrl.settings.tau, pilot.params.robot.a_max
+    pose = np.array([-0.2, 0.0, 0.0])  # P at the plan's start
+    pilot.plan("odom", np.array([[0.0, 0.0], [2.0, 0.0]]))
+    ticks = []
+    for k in range(120):
+        t = k * tau
+        pilot.odometry(t, "odom", pose)
+        pilot.scan(t, SPEC, np.full(SPEC.n_beams, np.inf))  # free space
+        tick = pilot.tick(t)
+        ticks.append(tick)
+        pose = rk4_unicycle(pose, tick.v, tick.omega, tau, 10)
+    u = np.array([t.out.u for t in ticks])
+    assert np.all(np.abs(np.diff(u, axis=0)) <= a_max * tau * (1 + 1e-9))
+    ends = [i for i, t in enumerate(ticks) if t.reason == "the plan's end is reached"]
+    assert ends and ends == list(range(ends[0], len(ticks)))  # it stays stopped
+    assert all(ticks[i].outcome == Outcome.HOLD for i in ends)
+    assert [t.log for t in ticks if t.log] == ["braking: the plan's end is reached"]
+    assert np.linalg.norm(u[-1]) == 0.0 and not ticks[-1].publish  # at rest: silent
+    assert ticks[ends[0]].publish  # ... after commanding the stop
+    p = point_position(pose, pilot.params.robot.epsilon)
+    assert np.linalg.norm(p - [2.0, 0.0]) <= pilot.params.xy_goal_tolerance + 0.05
+
+
+def test_without_odometry_nothing_is_commanded():
+    pilot = _pilot()
+    pilot.plan("odom", np.array([[0.0, 0.0], [2.0, 0.0]]))
+    tick = pilot.tick(0.0)
+    assert tick.outcome is None and not tick.publish and tick.log == "braking: no odometry yet"
+
+
+def test_a_scan_is_placed_where_the_robot_was_at_its_stamp():
+    history = PoseHistory()
+    history.add(0.0, np.array([0.0, 0.0, 3.1]))
+    history.add(1.0, np.array([1.0, 2.0, -3.1]))
+    mid = history.at(0.5)
+    assert mid[:2] == pytest.approx([0.5, 1.0])
+    assert math.remainder(mid[2] - math.pi, 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
+    assert history.at(2.0)[0] == 1.0 and history.at(-1.0)[0] == 0.0  # the ends held
+    history.add(0.5, np.zeros(3))  # time went back: the history starts again
+    assert history.at(10.0)[0] == 0.0 and history.at(-10.0)[0] == 0.0
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.7, -2.9, 3.14159])
+def test_a_scan_in_the_sensors_order_placed_at_the_pose_is_the_simulators(theta):
+    pose = np.array([1.0, -2.0, theta])
+    segments = np.array([[[-5.0, 3.0], [5.0, 3.0]], [[4.0, -5.0], [4.0, 5.0]]])
+    circles = np.array([[0.0, 0.0, 0.3]])
+    world = laser.scan(SPEC, pose, segments, circles, None)
+    again = laser.placed(SPEC, pose, laser.sensor_ranges(SPEC, theta, world))
+    assert np.array_equal(again.angles, world.angles)
+    assert np.array_equal(again.ranges, world.ranges) and np.isfinite(world.ranges).any()
