@@ -107,12 +107,16 @@ class Loop:
         return self
 
 
-@pytest.mark.parametrize("name, clearance", [("thesis_5_5_crossing", "min_clearance"),
-                                             ("thesis_5_3_wall", "min_wall_clearance")])
+@pytest.mark.parametrize("name, clearance, step_on_scan", [
+    ("thesis_5_5_crossing", "min_clearance", False),
+    ("thesis_5_3_wall", "min_wall_clearance", False),
+    ("thesis_5_5_crossing", "min_clearance", True),
+])
 def test_thesis_scenarios_closed_over_topics_match_the_offline_run(ros, thesis, tmp_path,
-                                                                   name, clearance):
+                                                                   name, clearance,
+                                                                   step_on_scan):
     scenario = thesis(name)
-    loop = Loop(ros, scenario).run()
+    loop = Loop(ros, scenario, step_on_scan=step_on_scan).run()
     got = loop.sim.result
     want = offline(ROOT / "scenarios" / f"{name}.yaml", tmp_path / "offline")
     summary = world_summary(got)

@@ -4,7 +4,9 @@
   error line and the transition fails, so the node never activates), the compiled solver
   is built or loaded (one log line says which, or why it runs in-process), the topics
   are created;
-* ``activate``: the control timer starts at ``controller_frequency``;
+* ``activate``: the control timer starts at ``controller_frequency`` (with
+  ``step_on_scan``, each scan's arrival makes the step, and the timer steps only when
+  scans have stopped, to brake);
 * ``deactivate``: a zero command is published and the timer stops;
 * ``cleanup``: topics, timer and solver are released.
 
@@ -66,7 +68,8 @@ class ControllerNode(LifecycleNode):
         self._control_timer = None
         self._subs: list = []
         self._pubs: dict = {}
-        self._scan_arrival: tuple[float, float] | None = None
+        self._scan_arrival: tuple[float, float, float] | None = None
+        self._last_step = -float("inf")  # when the last step ran [s, node clock]
 
     # -- lifecycle ------------------------------------------------------------------------
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
@@ -133,16 +136,17 @@ class ControllerNode(LifecycleNode):
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL
                              if prm.plan_transient_local else DurabilityPolicy.VOLATILE)
+        # Created in the order the executor serves what arrived together: the plan, the
+        # pose and the people before the scan that may make the step (step_on_scan).
         self._subs = [
-            self.create_subscription(Odometry, prm.odom_topic, self._on_odom,
-                                     qos_profile_sensor_data),
-            self.create_subscription(LaserScan, prm.scan_topic, self._on_scan,
-                                     qos_profile_sensor_data),
             self.create_subscription(Path, prm.plan_topic, self._on_plan, latched),
-        ]
+            self.create_subscription(Odometry, prm.odom_topic, self._on_odom,
+                                     qos_profile_sensor_data)]
         if prm.people_topic:
             self._subs.append(self.create_subscription(
                 PointCloud2, prm.people_topic, self._on_people, qos_profile_sensor_data))
+        self._subs.append(self.create_subscription(LaserScan, prm.scan_topic, self._on_scan,
+                                                   qos_profile_sensor_data))
         kind = TwistStamped if prm.enable_stamped_cmd_vel else Twist
         self._pubs = {
             "cmd_vel": self.create_lifecycle_publisher(kind, prm.cmd_vel_topic, 1),
@@ -163,8 +167,11 @@ class ControllerNode(LifecycleNode):
             self.get_logger().warning(f"scan ignored: {err}", throttle_duration_sec=10.0)
             return
         stamp = convert.seconds(msg.header.stamp)
-        self._scan_arrival = (stamp, time.perf_counter())
+        age = self.get_clock().now().nanoseconds * 1e-9 - stamp  # transit, on one clock
+        self._scan_arrival = (stamp, time.perf_counter(), 1e3 * age)
         self.pilot.scan(stamp, spec, ranges)
+        if self.params.step_on_scan and self._control_timer is not None:
+            self._step()
 
     def _on_people(self, msg: PointCloud2) -> None:
         try:
@@ -188,7 +195,15 @@ class ControllerNode(LifecycleNode):
                                         self.params.robot_base_frame))
 
     def _tick(self) -> None:
+        """The timer's tick: a step, unless scans make them and one came in time."""
+        period = 1.0 / self.params.frequency
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if not self.params.step_on_scan or now - self._last_step > 1.5 * period:
+            self._step()
+
+    def _step(self) -> None:
         now = self.get_clock().now().nanoseconds
+        self._last_step = now * 1e-9
         tick = self.pilot.tick(now * 1e-9)
         if tick.log is not None and tick.log.startswith("braking"):
             self.get_logger().warning(tick.log)
@@ -196,13 +211,15 @@ class ControllerNode(LifecycleNode):
             self.get_logger().info(tick.log)
         if tick.publish:
             self._publish_command(tick.v, tick.omega)
-        latency = None
+        latency = transit = None
         if tick.perception_ms > 0 and self._scan_arrival is not None and (
                 self._scan_arrival[0] == tick.scan_stamp):
             latency = 1e3 * (time.perf_counter() - self._scan_arrival[1])
+            transit = self._scan_arrival[2]
         if tick.out is not None:
             self._publish_views(now, tick)
-        self._pubs["status"].publish(String(data=json.dumps(status(tick, now, latency))))
+        self._pubs["status"].publish(String(data=json.dumps(status(tick, now, latency,
+                                                                   transit))))
 
     def _publish_views(self, now: int, tick: Tick) -> None:
         frame = self.pilot.frame
@@ -216,12 +233,14 @@ class ControllerNode(LifecycleNode):
                                               tick.p, tick.record))
 
 
-def status(tick: Tick, now: int, latency_ms: float | None) -> dict:
+def status(tick: Tick, now: int, latency_ms: float | None = None,
+           transit_ms: float | None = None) -> dict:
     """The ``~/status`` object of a step: ``outcome`` (``Outcome`` name, null before any
     odometry), ``reason`` it brakes ("" when it follows the plan), the command, the
     largest ``slack`` of an accepted answer, ``solve_ms`` (anchor points and controller
-    step), ``perception_ms``, ``scan_stamp`` [s] and ``latency_ms`` (from that scan's
-    arrival to this command, when this step was the first to use it)."""
+    step), ``perception_ms``, ``scan_stamp`` [s], and, when this step was the first to use
+    that scan, ``latency_ms`` (from its arrival to this command) and ``transit_ms`` (from
+    its stamp to its arrival, by the node's clock)."""
     out = tick.out
     solved = out is not None and out.outcome in (Outcome.SOLVED, Outcome.RECOVERY)
     return {
@@ -236,4 +255,5 @@ def status(tick: Tick, now: int, latency_ms: float | None) -> dict:
         "perception_ms": tick.perception_ms,
         "scan_stamp": tick.scan_stamp,
         "latency_ms": latency_ms,
+        "transit_ms": transit_ms,
     }

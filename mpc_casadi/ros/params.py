@@ -87,6 +87,11 @@ class NodeParams:
     """Publish ``geometry_msgs/TwistStamped`` instead of ``Twist`` (Nav2's name). [false]"""
     robot_base_frame: Topic = "base_link"
     """Frame of a stamped command (Nav2's name). [base_link]"""
+    step_on_scan: bool = False
+    """Step when a scan arrives instead of on the timer's ticks, which then only brake
+    when scans stop: the command follows its scan by our step alone, not by up to a
+    timer period. For a laser at ``controller_frequency`` (the MPC's steps stay tau
+    apart only if the scans do). [false]"""
     odom_timeout: Seconds = 0.5
     """Odometry older than this makes the node brake [s]. [0.5]"""
     scan_timeout: Seconds = 0.5
