@@ -8,10 +8,11 @@ Run from the repository root, with the ``ros`` extra installed::
 For each rate f (Hz) and each way of stepping (``timer``: the control timer's ticks;
 ``scan``: ``step_on_scan``, each scan's arrival) the laser corridor
 (``scenarios/laser_corridor.yaml``: our segmentation, lines and tracker on every scan)
-runs ``--repeats`` times with ``controller.tau = 1 / f`` as two processes, the two console scripts, on the system clock: ``mpc-casadi-ros sim
---clock wall`` (the robot: a scan and odometry every period) and ``mpc-casadi-ros
-controller`` (its own timer at f, not phase-locked to the scans, as on a robot: each
-run has its own phase between the two, hence the repeats). The
+runs ``--repeats`` times with ``controller.tau = 1 / f`` as two processes, the two
+console scripts, on the system clock: ``mpc-casadi-ros sim --clock wall`` (the robot: a
+scan and odometry every period) and ``mpc-casadi-ros controller`` (its own timer at f,
+not phase-locked to the scans, as on a robot: each run has its own phase between the
+two, hence the repeats). The
 controller's ``~/status`` says, for each step that was the first to use a scan, the time
 from that scan's arrival in the node to the command's publication, the time spent in our
 code (perception, anchor points and the MPC step), and the scan's transit (its stamp to
