@@ -123,6 +123,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"  # loopback only
     os.environ["ROS_DOMAIN_ID"] = str(1 + os.getpid() % 200)  # a domain of its own
+    os.environ["ROS_LOG_DIR"] = str(out / "ros_log")  # the nodes' log files, not ~/.ros
     rows = [row for rate in args.rates for trigger in ("timer", "scan")
             for _ in range(args.repeats) for row in measure(rate, trigger, args.seconds, out)]
     with open(out / "ros_latency.csv", "w", newline="") as f:

@@ -30,7 +30,7 @@ from mpc_casadi.cli import main as mpc_casadi  # noqa: E402
 from mpc_casadi.report.summary import world_summary  # noqa: E402
 from mpc_casadi.ros import convert  # noqa: E402
 from mpc_casadi.ros.controller_node import ControllerNode  # noqa: E402
-from mpc_casadi.ros.params import params_of_scenario  # noqa: E402
+from mpc_casadi.ros.params import flat, params_of_scenario  # noqa: E402
 from mpc_casadi.ros.sim_node import SimNode  # noqa: E402
 
 pytestmark = pytest.mark.ros
@@ -38,13 +38,6 @@ ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 #: Wall-clock guard against a hung run only; lockstep runs are paced by the nodes.
 GUARD = 60.0
-
-
-def flat(d: dict, prefix: str = "") -> dict:
-    out = {}
-    for k, v in d.items():
-        out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k: v})
-    return out
 
 
 def overrides(scenario, **extra) -> list[Parameter]:
@@ -107,6 +100,7 @@ class Loop:
         return self
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name, clearance, step_on_scan", [
     ("thesis_5_5_crossing", "min_clearance", False),
     ("thesis_5_3_wall", "min_wall_clearance", False),
@@ -127,6 +121,7 @@ def test_thesis_scenarios_closed_over_topics_match_the_offline_run(ros, thesis, 
     assert {s["outcome"] for s in loop.status} == {"SOLVED"}  # no watchdog tripped
 
 
+@pytest.mark.slow
 def test_the_same_across_two_processes_of_the_console_scripts(tmp_path, thesis):
     name = "thesis_5_5_crossing"
     scenario_file = ROOT / "scenarios" / f"{name}.yaml"
@@ -169,6 +164,7 @@ def _braking_checks(loop: Loop, scenario, kind: str) -> None:
     assert np.linalg.norm(u[-1]) > 0.05 or loop.sim.result.goal_reached  # resumed
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("parameter, kind, line", [
     ("odom_enabled", "odometry is", "braking: odometry is"),
     ("scan_enabled", "the scan is", "braking: the scan is"),
@@ -194,6 +190,7 @@ def test_stale_odometry_and_a_silent_scan_brake_within_the_limit_then_resume(
     assert err.count("resuming:") == 1
 
 
+@pytest.mark.slow
 def test_a_plan_in_another_frame_brakes_until_a_usable_plan_comes(ros, thesis, capfd):
     scenario = thesis("thesis_5_5_crossing")
     latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from mpc_casadi.ros.params import (
+    flat,
     from_parameters,
     params_of_scenario,
     read_params_file,
@@ -22,13 +23,6 @@ from mpc_casadi.sim.scenario_file import ScenarioError
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "ros" / "mpc_casadi_controller.yaml"
 TOOL = Path(sys.executable).with_name("mpc-casadi-ros")
-
-
-def flat(d: dict, prefix: str = "") -> dict:
-    out = {}
-    for k, v in d.items():
-        out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k: v})
-    return out
 
 
 def test_a_scenarios_settings_carry_over_unchanged(thesis):

@@ -153,6 +153,17 @@ def _nested(values: dict[str, Any], source: str) -> dict[str, Any]:
     return out
 
 
+def flat(nested: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """``{"robot": {"radius": 0.4}}`` -> ``{"robot.radius": 0.4}``: a params file's
+    ``ros__parameters`` as ROS names them (the inverse of what :func:`from_parameters`
+    reads)."""
+    out: dict[str, Any] = {}
+    for key, value in nested.items():
+        out.update(flat(value, f"{prefix}{key}.") if isinstance(value, dict)
+                   else {prefix + key: value})
+    return out
+
+
 def _validated(data: dict[str, Any], source: str) -> NodeParams:
     problem = not_plain(data)
     if problem:
