@@ -156,3 +156,17 @@ def test_without_acceleration_constraints_the_c_limiter_drops_the_box_as_python_
                            np.tile([4.0, -0.6], (16, 1)), np.zeros((0, 5)),
                            np.zeros((0, 2, 2)))
     assert np.linalg.norm(first.u) > 2 * twin.c.settings.du_max
+
+
+def test_the_c_controller_brakes_for_a_nodes_watchdogs_as_the_python_one():
+    doc = {"name": "brake", "controller": {"step": "c"},
+           "reference": {"waypoints": [[0, 0], [5, 0]]}}
+    ctrl = adapters.build_controller(scenario_from_dict(doc, "brake"), notify=lambda _: None)
+    assert isinstance(ctrl, CController)
+    state = ctrl.initial_state()
+    state = type(state)(state.plan, np.array([0.4, 0.0]))
+    c, c_next = ctrl.brake(state, np.zeros(3), np.array([0.2, 0.0]))
+    py, py_next = ctrl.python.brake(state, np.zeros(3), np.array([0.2, 0.0]))
+    assert c.outcome == Outcome.HOLD and np.array_equal(c.u, py.u)
+    assert np.allclose(c.u, [0.4 - ctrl.settings.du_max, 0.0])
+    assert np.array_equal(c_next.plan, py_next.plan)

@@ -155,6 +155,12 @@ class CController:
             raise RuntimeError("mpc_controller_step_state refused its arguments")
         return self._outputs(index)
 
+    def brake(self, state: ControllerState, pose: np.ndarray, xi0: np.ndarray,
+              outcome: Outcome = Outcome.HOLD) -> tuple[StepOutput, ControllerState]:
+        """Brake within the acceleration limit, solving nothing (a node's watchdogs): the
+        Python controller's, which the C step's own blind braking matches."""
+        return self.python.brake(state, pose, xi0, outcome)
+
     def _outputs(self, index: np.ndarray | None) -> tuple[StepOutput, ControllerState]:
         n, m = self.structure.horizon, self.structure.n_slots
         o, out, nxt = self._o, self._out, self._next
