@@ -118,7 +118,8 @@ def test_the_twin_runs_reach_every_outcome():
         "reference": {"waypoints": [[0.0, 0.0], [4.0, 0.0]], "speed": 0.4},
         "obstacles": [{"position": [0.9, 0.3], "velocity": [0.0, 0.0]}]})
     twin = twin_run(sc, [Fault("solver_failure", 1.0, 2.0), Fault("sensor_silent", 3.6, 0.4)])
-    assert twin.outcomes == set(Outcome) and twin.differences == []
+    # HOLD is a node's watchdog braking, never a step's outcome
+    assert twin.outcomes == set(Outcome) - {Outcome.HOLD} and twin.differences == []
 
 
 def test_a_controller_the_c_step_does_not_cover_runs_in_python_with_one_line():
