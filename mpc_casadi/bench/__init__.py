@@ -12,5 +12,6 @@ BENCHMARKS: dict[str, str] = {
     "horizon": "mpc_casadi.bench.horizon",
     "perception": "mpc_casadi.bench.perception",
     "sensing": "mpc_casadi.bench.sensing",
+    "step": "mpc_casadi.bench.step",
     "velocity": "mpc_casadi.bench.velocity",
 }

@@ -44,7 +44,8 @@ def _run(cmd: list[str], folder: Path, what: str) -> None:
 
 
 def build(gen: Generated, driver: bool = False) -> Path:
-    """Compile the shared library (and the driver when asked); return the library path."""
+    """Compile the shared library (and the drivers when asked: the QP's, and the whole
+    step's when the library has it); return the library path."""
     cc = find_compiler()
     if cc is None:
         raise BuildError("no C compiler found (set $CC or install cc)")
@@ -60,6 +61,8 @@ def build(gen: Generated, driver: bool = False) -> Path:
     os.replace(tmp, gen.library)  # a half-written library is never left under the real name
     if driver:
         _run(gen.driver_command(cc), gen.folder, "real-time driver")
+        if gen.has_step:
+            _run(gen.step_driver_command(cc), gen.folder, "replay driver of the whole step")
     return gen.library
 
 

@@ -28,6 +28,9 @@ MAX_WALLS = 64
 #: The C of the step, compiled with the QP's sources.
 SOURCE = "mpc_controller.c"
 HEADER = "mpc_controller.h"
+#: The replay driver of the whole step (``templates/mpc_step_driver.c``): recorded raw
+#: inputs through ``mpc_controller_step``, each call timed.
+STEP_DRIVER = "mpc_step_driver"
 #: Outcomes as the C numbers them (those of ``control.controller.Outcome``).
 OUTCOMES = ("SOLVED", "FALLBACK", "BRAKE", "RECOVERY", "BLIND")
 #: Faults injected into every QP solve of a step (``sim/faults.py``), as the C numbers them.
@@ -49,6 +52,7 @@ def write_sources(structure: MpcStructure, folder: Path) -> None:
     """``mpc_controller.c``, ``mpc_controller.h`` and ``mpc_controller_layout.h``."""
     n, m = structure.horizon, structure.n_slots
     (folder / SOURCE).write_text(text(SOURCE))
+    (folder / f"{STEP_DRIVER}.c").write_text(text(f"{STEP_DRIVER}.c"))
     (folder / HEADER).write_text(render(HEADER + ".in", N=n, M=m, MAX_OBSTACLES=MAX_OBSTACLES,
                                         MAX_WALLS=MAX_WALLS))
     offsets = "".join(f"#define OFF_{k.upper()} {off}\n"

@@ -74,6 +74,16 @@ class Generated:
         return [cc, "-O2", f"{DRIVER}.c", *self.sources, "-Ivendor/include", "-o", DRIVER,
                 *self.link_args()]
 
+    @property
+    def has_step(self) -> bool:
+        """The whole controller step is in the library (``mpc_controller.h``)."""
+        return self.layout == "positions" and controller.unsupported(self.structure) is None
+
+    def step_driver_command(self, cc: str = "cc") -> list[str]:
+        """The compiler call building the replay driver of the whole step."""
+        return [cc, "-O2", f"{controller.STEP_DRIVER}.c", *self.sources, "-Ivendor/include",
+                "-o", controller.STEP_DRIVER, *self.link_args()]
+
 
 def _shell(cmd: list[str]) -> str:
     return " ".join(f"'{a}'" if "$" in a else a for a in cmd)
