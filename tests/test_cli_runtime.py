@@ -73,10 +73,12 @@ def test_sigint_during_a_step_stops_after_it(scenario, tmp_path, monkeypatch, ca
     """A real SIGINT (as from Ctrl-C) is deferred to the end of the step it arrives in."""
     _step_that(monkeypatch, 2, lambda: signal.raise_signal(signal.SIGINT))
     out = tmp_path / "out"
+    # what it was (SIG_IGN when the tests run as a background job of a shell)
+    before = signal.getsignal(signal.SIGINT)
     assert cli.main(["run", str(scenario), "--out", str(out), "--no-plots"]) == 130
     assert "interrupted by Ctrl-C at step 3" in _one_line(capsys)[1]
     assert _log_steps(out) == 3
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+    assert signal.getsignal(signal.SIGINT) is before  # restored
 
 
 def test_ctrl_c_before_the_first_step_writes_nothing(scenario, tmp_path, monkeypatch,
