@@ -95,6 +95,17 @@ def test_a_standing_person_whose_disc_holds_the_goal_is_left_to_the_mpc():
     assert on_path.avoided == (0,)
 
 
+def with_and_without_yielding(doc: dict, avoidance: dict) -> dict[bool, dict]:
+    """Summaries of the closed loop of ``doc`` with margins_yield True and False."""
+    outcomes = {}
+    for margins_yield in (True, False):
+        doc["avoidance"] = {**avoidance, "margins_yield": margins_yield}
+        result = run(scenario_from_dict(doc, doc.get("name", "case")))
+        assert result.error is None
+        outcomes[margins_yield] = summarize(result)
+    return outcomes
+
+
 @pytest.mark.slow
 def test_a_goal_between_two_people_standing_is_reached_with_yielding_margins_only():
     """Baseline (CrowdNav seed 1112): two people standing 0.92 m and 1.01 m from the goal;
@@ -104,13 +115,8 @@ def test_a_goal_between_two_people_standing_is_reached_with_yielding_margins_onl
                          "goal_tolerance": 0.4},
            "obstacles": [{"position": [-0.88, 3.75], "velocity": [0.0, 0.0], "radius": 0.3},
                          {"position": [1.0, 4.15], "velocity": [0.0, 0.0], "radius": 0.3}]}
-    outcomes = {}
-    for margins_yield in (True, False):
-        doc["avoidance"] = {"anchor_points": True, "position_constraints": "plain",
-                            "margins_yield": margins_yield}
-        result = run(scenario_from_dict(doc, "between"))
-        assert result.error is None
-        outcomes[margins_yield] = summarize(result)
+    outcomes = with_and_without_yielding(
+        doc, {"anchor_points": True, "position_constraints": "plain"})
     assert outcomes[True]["goal_reached"] and outcomes[True]["collisions"] == 0
     assert outcomes[True]["min_clearance"] > 0.0
     assert not outcomes[False]["goal_reached"]
@@ -119,12 +125,7 @@ def test_a_goal_between_two_people_standing_is_reached_with_yielding_margins_onl
 @pytest.mark.slow
 def test_a_doorway_scene_is_passed_with_yielding_margins_and_not_without():
     doc = generate("doorway", FamilySettings(size=4.0, width=1.6, humans=0, time_limit=40.0), 7)
-    outcomes = {}
-    for margins_yield in (True, False):
-        doc["avoidance"] = {"margins_yield": margins_yield}
-        result = run(scenario_from_dict(doc, "door"))
-        assert result.error is None
-        outcomes[margins_yield] = summarize(result)
+    outcomes = with_and_without_yielding(doc, {})
     assert outcomes[True]["goal_reached"] and outcomes[True]["collisions"] == 0
     assert outcomes[True]["min_wall_clearance"] > 0.0
     assert not outcomes[False]["goal_reached"]

@@ -56,7 +56,7 @@ class HalfPlanes:
 INACTIVE = np.iinfo(np.int64).min
 
 #: Obstacles slower than this are standing: their margin may yield [m/s].
-STANDING_SPEED = 0.2
+YIELD_SPEED = 0.2
 #: Where the reference passes this close beyond a contact line, the margin is gone [m].
 YIELD_CLEARANCE = 0.1
 
@@ -178,7 +178,7 @@ def assemble(params: ConstraintParams, robot_pred: np.ndarray, obstacles: np.nda
         else:
             h, l, dl = social_half_planes(centres, (vx, vy), robot_pred, robot_vel, r, contact,
                                           personal_space)
-        if legs is not None and np.hypot(vx, vy) < STANDING_SPEED:
+        if legs is not None and np.hypot(vx, vy) < YIELD_SPEED:
             dl = yielded_margin(np.min(point_segment_distance(centres[0], *legs)) - contact, dl)
         clearance = np.min(np.linalg.norm(robot_pred - centres, axis=1)) - contact
         candidates.append((clearance, j, h, l, dl))

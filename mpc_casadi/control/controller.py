@@ -275,8 +275,7 @@ class Controller:
             # direction first, so P stays on the planned line and keeps every half-plane
             # the plan keeps. The closest point keeps the speed and drops the turn: the
             # robot drove on through a wall (docs/reproduction.md, 5.3-c and 5.3-d).
-            worst = float(np.max(np.abs(a @ u)))
-            u = u * (bound / worst) if worst > bound else u
+            u = _into_wheels(u, a, bound)
         eye = np.eye(2)
         backward = -np.array([[np.cos(theta), np.sin(theta)]])
         rows = np.vstack([a, -a, backward])
@@ -291,8 +290,13 @@ class Controller:
         excess = float(backward[0] @ u) - st.v_reverse
         if excess > 0:  # reverse no faster than allowed; scaling below keeps it so
             u = u - excess * backward[0]
-        worst = float(np.max(np.abs(a @ u)))
-        return (u * (bound / worst) if worst > bound else u), True
+        return _into_wheels(u, a, bound), True
+
+
+def _into_wheels(u: np.ndarray, a: np.ndarray, bound: float) -> np.ndarray:
+    """u scaled towards zero until both wheel speeds a @ u are within +-bound [rad/s]."""
+    worst = float(np.max(np.abs(a @ u)))
+    return u * (bound / worst) if worst > bound else u
 
 
 def project_onto_polygon(point: np.ndarray, rows: np.ndarray, rhs: np.ndarray,

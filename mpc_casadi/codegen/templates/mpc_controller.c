@@ -26,7 +26,7 @@ static const double TINY = 1e-12;          /* base/geometry.py */
 static const double CHECK_TOL = 1e-6;      /* controller.py */
 static const double SLACK_ACTIVE = 1e-6;
 static const double ESCAPE_TOL = 0.05;
-static const double STANDING_SPEED = 0.2;  /* constraints.py */
+static const double YIELD_SPEED = 0.2;  /* constraints.py */
 static const double YIELD_CLEARANCE = 0.1;
 static const double REACH_TOL = 1e-6;
 static const double PREFER_BRAKING = 1e-3; /* recovery.py */
@@ -245,7 +245,7 @@ static void assemble(const mpc_settings* s, const double pred[N + 1][2], const m
         out->h[k][i][1] = -n[1];
         out->l[k][i] = -(n[0] * c[0] + n[1] * c[1] + contact);
       }
-      if (yield && hypot(o[2], o[3]) < STANDING_SPEED) {
+      if (yield && hypot(o[2], o[3]) < YIELD_SPEED) {
         double gap = INFINITY;
         for (int i = 0; i <= N; i++) gap = fmin(gap, point_segment(o, legs[i], legs[i + 1]));
         dl = yielded_margin(gap - contact, dl);
