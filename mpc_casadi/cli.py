@@ -79,6 +79,8 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("kind", help="benchmark kind: " + (", ".join(BENCHMARKS) or "none yet"))
     bench.add_argument("--out", help="output folder (default: a new cache folder)")
     bench.add_argument("--quick", action="store_true", help="few sizes and steps (smoke test)")
+    bench.add_argument("--horizons", nargs="+", type=int, metavar="N",
+                       help="horizon benchmark only: these N instead of the default list")
     return p
 
 
@@ -195,13 +197,18 @@ def cmd_bench(args) -> int:
     if args.kind not in BENCHMARKS:
         known = ", ".join(BENCHMARKS) or "none"
         raise UserError(f"bench: unknown kind {args.kind!r}; expected one of: {known}")
+    if args.horizons and args.kind != "horizon":
+        raise UserError(f"bench {args.kind}: --horizons applies to bench horizon only")
+    if args.horizons and min(args.horizons) < 1:
+        raise UserError(f"bench horizon: --horizons {args.horizons}; expected N >= 1")
     named = _path(args.out, "--out")
     try:
         out = prepare_dir(named) if named is not None else new_bench_dir()
     except OSError as err:
         raise UserError(f"cannot create a bench folder ({err.strerror}); name one with --out"
                         ) from None
-    importlib.import_module(BENCHMARKS[args.kind]).main(out, quick=args.quick)
+    options = {"horizons": tuple(args.horizons)} if args.horizons else {}
+    importlib.import_module(BENCHMARKS[args.kind]).main(out, quick=args.quick, **options)
     print(f"wrote {out}")
     return 0
 

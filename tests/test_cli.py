@@ -71,6 +71,13 @@ def test_unknown_benchmark(capsys):
     assert "unknown kind 'nonsense'" in capsys.readouterr().err
 
 
+def test_horizons_only_for_the_horizon_benchmark(capsys, tmp_path):
+    assert main(["bench", "velocity", "--horizons", "10", "--out", str(tmp_path)]) == 2
+    assert "--horizons applies to bench horizon only" in capsys.readouterr().err
+    assert main(["bench", "horizon", "--horizons", "0", "--out", str(tmp_path)]) == 2
+    assert "expected N >= 1" in capsys.readouterr().err
+
+
 def test_good_run_writes_everything(tmp_path):
     path = tmp_path / "ok.yaml"
     path.write_text(GOOD)

@@ -6,8 +6,9 @@ compiled solver, and every step's inputs (settings and step data) are recorded. 
 backend then solves the same recorded sequence, and its solve time is counted for the
 steps it solved successfully; its first input is compared with the default's (``max_du0``
 flags solvers that return wrong answers). The C driver replays the same sequence with no
-Python. Output: ``horizon.csv``, ``horizon.md`` (tables and fitted exponents of time
-against N over N = 20..60) and ``horizon.png`` (log-log).
+Python. The peers (do-mpc, :mod:`.peers`; acados, :mod:`.acados`) are measured when
+installed, on the same sequence. Output: ``horizon.csv``, ``horizon.md`` (tables and
+fitted exponents of time against N over N = 20..60) and ``horizon.png`` (log-log).
 """
 
 from __future__ import annotations
@@ -97,15 +98,17 @@ class Row:
     max_du0: float
 
 
-def time_backend(backend: MpcBackend, calls, reference: list[np.ndarray]
+def time_backend(backend: MpcBackend, calls, reference: list[np.ndarray],
+                 own_timer: Callable[[], float] | None = None
                  ) -> tuple[np.ndarray, int, float]:
     """Solve times [us] of the successful steps, the failure count, and the largest
-    |u0 - u0_default| over the successful steps."""
+    |u0 - u0_default| over the successful steps. ``own_timer``: the backend's own time of
+    its last solve [s], counted instead of the whole call."""
     times, failures, worst = [], 0, 0.0
     for (settings, data), u0 in zip(calls, reference, strict=True):
         start = time.perf_counter()
         res = backend.solve(settings, data)
-        elapsed = time.perf_counter() - start
+        elapsed = time.perf_counter() - start if own_timer is None else own_timer()
         if not res.success or not np.all(np.isfinite(res.u)):
             failures += 1
             continue
@@ -178,20 +181,34 @@ def run_benchmark(out_dir: Path, horizons=HORIZONS, steps=STEPS, quick=False,
             rows.append(_row("opti", solver, layout, n,
                              *time_backend(factory(), calls, reference)))
             log(f"  {rows[-1]}")
-        rows.extend(_peers(n, calls, reference, log))
+        rows.extend(_peers(n, calls, reference, work / "acados", log))
     return rows
 
 
-def _peers(n, calls, reference, log) -> list[Row]:
+def _peers(n, calls, reference, work: Path, log) -> list[Row]:
+    rows = []
     try:
         from .peers import DoMpcBackend  # do-mpc: the optional 'peers' extra
     except ImportError as err:  # the optional 'peers' extra
         log(f"  do-mpc not measured: {err}")
-        return []
-    backend = DoMpcBackend(n, calls[0][0])
-    row = _row("do-mpc", "ipopt", "do-mpc", n, *time_backend(backend, calls, reference))
-    log(f"  {row}")
-    return [row]
+    else:
+        rows.append(_row("do-mpc", "ipopt", "do-mpc", n,
+                         *time_backend(DoMpcBackend(n, calls[0][0]), calls, reference)))
+    try:
+        from .acados import AcadosBackend  # acados: comma-deps-acados, installed by hand
+    except ImportError as err:
+        log(f"  acados not measured: {err}")
+    else:
+        for slack, layout in (("slot", "sqp_rti"), ("stage", "sqp_rti-soft")):
+            backend = AcadosBackend(n, calls[0][0], folder=work, slack=slack)
+            # acados' own solve timer, then the whole Python call (setting the data)
+            rows.append(_row("acados", "hpipm", layout, n, *time_backend(
+                backend, calls, reference, lambda b=backend: b.solve_time)))
+            rows.append(_row("acados-call", "hpipm", layout, n,
+                             *time_backend(backend, calls, reference)))
+    for row in rows:
+        log(f"  {row}")
+    return rows
 
 
 def fitted_exponent(rows: list[Row], lo: int = 20, hi: int = 60) -> dict[tuple, float]:
@@ -244,28 +261,40 @@ def write_outputs(rows: list[Row], out_dir: Path, steps: int) -> None:
     _plot(rows, keys, out_dir / "horizon.png")
 
 
+#: Our rows that speedups() compares, and the peers' rows they are compared with.
+OURS = [("compiled", "daqp", "positions"), ("c-driver", "daqp", "positions"),
+        ("step-c", "daqp", "positions"), ("step-c-driver", "daqp", "positions")]
+PEERS = {("do-mpc", "ipopt", "do-mpc"): "do-mpc (IPOPT)",
+         ("acados", "hpipm", "sqp_rti"): "acados (HPIPM, SQP_RTI)",
+         ("acados-call", "hpipm", "sqp_rti"): "acados from Python (HPIPM, SQP_RTI)",
+         ("acados", "hpipm", "sqp_rti-soft"): "acados soft (HPIPM, SQP_RTI)"}
+
+
 def speedups(cell: dict, ns: list[int]) -> list[str]:
-    """Markdown lines: do-mpc's median over the default compiled step's, per N (same run)."""
-    solver, layout = COMPILED[0]
+    """Markdown lines: each peer's median over each of our rows' medians, per N (same
+    run), for the rows present."""
     out = []
-    for backend in ("compiled", "c-driver"):
-        ratios = []
-        for n in ns:
-            ours, peer = cell.get((backend, solver, layout, n)), cell.get(("do-mpc", "ipopt",
-                                                                             "do-mpc", n))
-            if ours and peer and np.isfinite(ours.median_us) and np.isfinite(peer.median_us):
-                ratios.append(f"N={n}: {peer.median_us / ours.median_us:.0f}x")
-        if ratios:
-            out.append(f"- do-mpc (IPOPT) median / {backend} {solver} ({layout}) median: "
-                       + ", ".join(ratios))
-    return ["", "Speed-up against do-mpc, measured in the same run:", "", *out] if out else []
+    for peer, name in PEERS.items():
+        for ours in OURS:
+            ratios = []
+            for n in ns:
+                a, b = cell.get((*ours, n)), cell.get((*peer, n))
+                if a and b and np.isfinite(a.median_us) and np.isfinite(b.median_us):
+                    ratio = b.median_us / a.median_us
+                    ratios.append(f"N={n}: {ratio:.0f}x" if ratio >= 100 else
+                                  f"N={n}: {ratio:.1f}x")
+            if ratios:
+                out.append(f"- {name} median / {ours[0]} {ours[1]} ({ours[2]}) median: "
+                           + ", ".join(ratios))
+    return ["", "Speed-up against the peers, measured in the same run:", "", *out] if out else []
 
 
 def _plot(rows, keys, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(9, 6))
     # colour per solver and layout, line style per backend: the series stay apart
     solvers = list(dict.fromkeys(k[1:] for k in keys))
-    styles = {"compiled": "-", "c-driver": "--", "opti": ":", "do-mpc": (0, (5, 1, 1, 1))}
+    styles = {"compiled": "-", "c-driver": "--", "opti": ":", "do-mpc": (0, (5, 1, 1, 1)),
+              "acados": (0, (3, 1)), "acados-call": (0, (1, 1))}
     for key in keys:
         pts = sorted((r.N, r.median_us) for r in rows
                      if (r.backend, r.solver, r.layout) == key and np.isfinite(r.median_us))
@@ -293,8 +322,9 @@ def read_csv(path: Path) -> list[Row]:
                     float(r["max_du0"])) for r in csv.DictReader(f)]
 
 
-def main(out_dir: Path, quick: bool = False) -> None:
+def main(out_dir: Path, quick: bool = False, horizons: tuple[int, ...] | None = None) -> None:
     out_dir = Path(out_dir)
     steps = QUICK_STEPS if quick else STEPS
-    rows = run_benchmark(out_dir, QUICK_HORIZONS if quick else HORIZONS, steps, quick)
+    horizons = horizons or (QUICK_HORIZONS if quick else HORIZONS)
+    rows = run_benchmark(out_dir, horizons, steps, quick)
     write_outputs(rows, out_dir, steps)
