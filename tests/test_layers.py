@@ -20,7 +20,6 @@ LATE_IMPORTS = {
     ("cli.py", ".report.avoidance_plots"),  # matplotlib only for --animate
     ("report/output.py", ".plots"),  # matplotlib only when plots are wanted
     ("bench/horizon.py", ".peers"),  # the optional 'peers' extra
-    ("bench/horizon.py", ".acados"),  # acados (comma-deps-acados), installed by hand
     ("sim/pedestrians/orca.py", "rvo2"),  # the optional 'crowds' extra
     ("sim/pedestrians/social_force.py", "pysocialforce"),  # the optional 'crowds' extra
     ("campaign/command.py", ".runner"),  # Dask: the optional 'crowds' extra

@@ -24,14 +24,18 @@ partial condensing to N // 4 stages, mode SPEED_ABS. Infinite bounds are replace
 
 Settings other than tau and the feedforward share are baked into the generated solver.
 Generated code and the OCP's json go to ``folder``, never to the working directory.
+Run in a child process (:mod:`.acados_replay`: acados and casadi ship HPIPM libraries of
+the same name); ``python -m mpc_casadi.bench.acados`` is that child.
 """
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import ctypes
 import io
 import os
+import time
 from pathlib import Path
 from typing import Literal
 
@@ -41,7 +45,11 @@ import numpy as np
 
 from ..problem.parameters import linear_velocity_rows
 from ..problem.structure import MpcSettings, StepData, StepResult
+from .acados_replay import load_calls
 
+if not ca.__version__.startswith("3.8."):  # the wheel's own casadi over ours: codegen breaks
+    raise ImportError(f"casadi {ca.__version__} (comma-deps-acados overwrote casadi's files); "
+                      "pip install --force-reinstall --no-deps 'casadi==3.8.2'")
 # acados_template finds libraries, headers, t_renderer and its layout json through these;
 # the wheel keeps them in acados/install and acados/acados_template.
 os.environ.setdefault("ACADOS_SOURCE_DIR", acados.DIR)
@@ -184,3 +192,31 @@ class AcadosBackend:
                            initial=0.0)
         ok = status == 0 and bool(np.all(np.isfinite(u)))
         return StepResult(u, xi, np.asarray(slack, float), ok, f"acados status {status}")
+
+
+def main(argv: list[str] | None = None) -> None:
+    """The child of :func:`.acados_replay.replay`: solve the saved steps, save answers."""
+    parser = argparse.ArgumentParser(prog="python -m mpc_casadi.bench.acados")
+    parser.add_argument("inputs", type=Path)
+    parser.add_argument("outputs", type=Path)
+    parser.add_argument("--slack", choices=("slot", "stage"), default="slot")
+    parser.add_argument("--folder", type=Path, required=True)
+    args = parser.parse_args(argv)
+    calls = load_calls(args.inputs)
+    settings, data = calls[0]
+    backend = AcadosBackend(data.theta.size, settings, data.h.shape[0], args.folder,
+                            args.slack)
+    out = {"u0": [], "slack": [], "ok": [], "call_us": [], "own_us": []}
+    for settings, data in calls:
+        start = time.perf_counter()
+        res = backend.solve(settings, data)
+        out["call_us"].append((time.perf_counter() - start) * 1e6)
+        out["own_us"].append(backend.solve_time * 1e6)
+        out["u0"].append(res.u[0])
+        out["slack"].append(res.slack)
+        out["ok"].append(res.success and bool(np.all(np.isfinite(res.u))))
+    np.savez(args.outputs, **{k: np.array(v) for k, v in out.items()})
+
+
+if __name__ == "__main__":
+    main()

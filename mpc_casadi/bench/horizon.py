@@ -34,6 +34,7 @@ from ..sim import adapters
 from ..sim.config import Scenario, scenario_from_dict
 from ..sim.loop import run
 from ..solvers.factory import in_process
+from . import acados_replay
 
 HORIZONS = (5, 10, 15, 20, 30, 40, 60)
 QUICK_HORIZONS = (5, 10)
@@ -98,17 +99,15 @@ class Row:
     max_du0: float
 
 
-def time_backend(backend: MpcBackend, calls, reference: list[np.ndarray],
-                 own_timer: Callable[[], float] | None = None
+def time_backend(backend: MpcBackend, calls, reference: list[np.ndarray]
                  ) -> tuple[np.ndarray, int, float]:
     """Solve times [us] of the successful steps, the failure count, and the largest
-    |u0 - u0_default| over the successful steps. ``own_timer``: the backend's own time of
-    its last solve [s], counted instead of the whole call."""
+    |u0 - u0_default| over the successful steps."""
     times, failures, worst = [], 0, 0.0
     for (settings, data), u0 in zip(calls, reference, strict=True):
         start = time.perf_counter()
         res = backend.solve(settings, data)
-        elapsed = time.perf_counter() - start if own_timer is None else own_timer()
+        elapsed = time.perf_counter() - start
         if not res.success or not np.all(np.isfinite(res.u)):
             failures += 1
             continue
@@ -194,20 +193,28 @@ def _peers(n, calls, reference, work: Path, log) -> list[Row]:
     else:
         rows.append(_row("do-mpc", "ipopt", "do-mpc", n,
                          *time_backend(DoMpcBackend(n, calls[0][0]), calls, reference)))
-    try:
-        from .acados import AcadosBackend  # acados: comma-deps-acados, installed by hand
-    except ImportError as err:
-        log(f"  acados not measured: {err}")
-    else:
-        for slack, layout in (("slot", "sqp_rti"), ("stage", "sqp_rti-soft")):
-            backend = AcadosBackend(n, calls[0][0], folder=work, slack=slack)
-            # acados' own solve timer, then the whole Python call (setting the data)
-            rows.append(_row("acados", "hpipm", layout, n, *time_backend(
-                backend, calls, reference, lambda b=backend: b.solve_time)))
-            rows.append(_row("acados-call", "hpipm", layout, n,
-                             *time_backend(backend, calls, reference)))
+    rows += _acados(n, calls, reference, work, log)
     for row in rows:
         log(f"  {row}")
+    return rows
+
+
+def _acados(n, calls, reference, work: Path, log) -> list[Row]:
+    """acados' rows: its own solve timer, and the whole Python call (setting the data)."""
+    if acados_replay.missing():
+        log(f"  acados not measured: {acados_replay.missing()}")
+        return []
+    rows = []
+    for slack, layout in (("slot", "sqp_rti"), ("stage", "sqp_rti-soft")):
+        try:
+            got = acados_replay.replay(n, calls, work, slack)
+        except RuntimeError as err:
+            log(f"  acados not measured: {err}")
+            return rows
+        ok = got["ok"]
+        worst = float(np.max(np.abs(got["u0"][ok] - np.array(reference)[ok]), initial=0.0))
+        for backend, key in (("acados", "own_us"), ("acados-call", "call_us")):
+            rows.append(_row(backend, "hpipm", layout, n, got[key][ok], int((~ok).sum()), worst))
     return rows
 
 
