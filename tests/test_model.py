@@ -50,6 +50,15 @@ def test_rk4_follows_the_exact_circle():
     np.testing.assert_allclose(pose, exact, atol=1e-8)
 
 
+@given(st.floats(-50.0, 50.0), st.floats(-50.0, 50.0), angle, speed, speed,
+       st.floats(0.01, 1.0), st.integers(1, 20))
+def test_rk4_of_one_pose_is_the_array_version_bit_for_bit(x, y, theta, v, w, dt, substeps):
+    # the plant's scalar path must not move any closed loop by a rounding
+    one = model.rk4_unicycle(np.array([x, y, theta]), v, w, dt, substeps)
+    rows = model.rk4_unicycle(np.array([[x, y, theta]]), v, w, dt, substeps)
+    np.testing.assert_array_equal(one, rows[0])
+
+
 def test_euler_model_matches_eq_3_28():
     a, b = model.euler_matrices(0.2)
     np.testing.assert_array_equal(a, np.eye(2))

@@ -12,6 +12,8 @@ omega = R (omega_R - omega_L) / d, the form Eq. 3.51 is derived from (docs/algor
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -93,6 +95,8 @@ def rk4_unicycle(pose, v, omega, dt: float, substeps: int = 1):
     """Integrate Eq. 3.19 with (v, omega) held for ``dt`` seconds by ``substeps`` RK4 steps."""
     pose = np.asarray(pose, dtype=float)
     h = dt / substeps
+    if pose.shape == (3,):  # the plant, every step: scalars, the same arithmetic in order
+        return _rk4_one(pose, float(v), float(omega), h, substeps)
     for _ in range(substeps):
         k1 = unicycle_rhs(pose, v, omega)
         k2 = unicycle_rhs(pose + 0.5 * h * k1, v, omega)
@@ -100,6 +104,25 @@ def rk4_unicycle(pose, v, omega, dt: float, substeps: int = 1):
         k4 = unicycle_rhs(pose + h * k3, v, omega)
         pose = pose + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
     return pose
+
+
+def _rk4_one(pose: np.ndarray, v: float, omega: float, h: float, substeps: int) -> np.ndarray:
+    """:func:`rk4_unicycle` of one pose in Python floats (40 NumPy calls a step cost more
+    than the plant's whole integration); bit for bit the array version's answer."""
+    x, y, th = (float(c) for c in pose)
+    half, sixth = 0.5 * h, h / 6.0
+    for _ in range(substeps):
+        c1, s1 = math.cos(th), math.sin(th)
+        t2 = th + half * omega
+        c2, s2 = math.cos(t2), math.sin(t2)
+        t3 = th + half * omega
+        c3, s3 = math.cos(t3), math.sin(t3)
+        t4 = th + h * omega
+        c4, s4 = math.cos(t4), math.sin(t4)
+        x = x + sixth * (v * c1 + 2 * (v * c2) + 2 * (v * c3) + v * c4)
+        y = y + sixth * (v * s1 + 2 * (v * s2) + 2 * (v * s3) + v * s4)
+        th = th + sixth * (omega + 2 * omega + 2 * omega + omega)
+    return np.array([x, y, th])
 
 
 def predict_headings(theta0: float, u_plan: np.ndarray, tau: float, epsilon: float) -> np.ndarray:

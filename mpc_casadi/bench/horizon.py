@@ -33,6 +33,7 @@ from ..sim import adapters
 from ..sim.config import Scenario, scenario_from_dict
 from ..sim.loop import run
 from ..solvers.factory import in_process
+from .step import whole_step
 
 HORIZONS = (5, 10, 15, 20, 30, 40, 60)
 QUICK_HORIZONS = (5, 10)
@@ -42,7 +43,7 @@ COLUMNS = ("backend", "solver", "layout", "N", "median_us", "p99_us", "steps", "
            "max_du0")
 
 
-def bench_scenario(horizon: int, steps: int) -> Scenario:
+def bench_scenario(horizon: int, steps: int, step: str = "python") -> Scenario:
     """Corridor along x with walls at y = +-1.6 and pedestrians coming the other way.
 
     A third line (a railing at y = 2.5) fills the third slot whenever no pedestrian is
@@ -50,10 +51,10 @@ def bench_scenario(horizon: int, steps: int) -> Scenario:
     walkers = [{"position": [8.0 + 9.0 * i, 0.5 if i % 2 else -0.5], "velocity": [-0.4, 0.0],
                 "radius": 0.3} for i in range(12)]
     return scenario_from_dict({
-        "name": f"bench_horizon_N{horizon}",
+        "name": f"bench_horizon_N{horizon}_{step}",
         "duration": steps * 0.2 + 0.1,
         "controller": {"horizon": horizon, "max_obstacle_constraints": 3, "solver": "daqp",
-                       "backend": "compiled"},
+                       "backend": "compiled", "step": step},
         "reference": {"waypoints": [[0.0, 0.0], [0.36 * steps * 0.2 + 20.0, 0.0]],
                       "speed": 0.36},
         "obstacles": walkers,
@@ -178,7 +179,25 @@ def run_benchmark(out_dir: Path, horizons=HORIZONS, steps=STEPS, quick=False,
             rows.append(_row("opti", solver, layout, n,
                              *time_backend(factory(), calls, reference)))
             log(f"  {rows[-1]}")
+        rows.extend(whole_step_rows(n, steps, work, log))
         rows.extend(_peers(n, calls, reference, log))
+    return rows
+
+
+def whole_step_rows(n: int, steps: int, work: Path, log) -> list[Row]:
+    """The whole controller step on the same corridor: the closed-loop step of ``mpc-casadi
+    run`` in Python and in C (``controller.step``), and the C step in the C driver replaying
+    the C run's raw inputs (``bench/step.py``). ``max_du0``: the largest difference of the
+    command from the Python step's."""
+    logs, summary = whole_step(lambda kind: bench_scenario(n, steps, kind), work)
+    python_u = logs["python"]["u"]
+    rows = [_row(f"step-{kind}", "daqp", "positions", n, 1e6 * logs[kind]["loop_time"], 0,
+                 float(np.max(np.abs(logs[kind]["u"] - python_u))))
+            for kind in ("python", "c")]
+    rows.append(Row("step-c-driver", "daqp", "positions", n, summary["median_us"],
+                    summary["p99_us"], int(summary["steps"]), int(summary["failures"]), 0.0))
+    for r in rows:
+        log(f"  {r}")
     return rows
 
 
@@ -225,6 +244,12 @@ def write_outputs(rows: list[Row], out_dir: Path, steps: int) -> None:
         "closed-loop steps with 3 half-plane constraints (two walls and the nearest "
         "pedestrian), successful solves only; `fail` counts failed solves and `max|du0|` "
         "the largest difference of the first input from the default compiled solver. "
+        "`step-*` rows: the whole controller step on the same corridor (constraints from "
+        "obstacles and walls, solve, validation, fallback, limiter), the loop time of "
+        "`mpc-casadi run` with `controller.step: python` or `c` and the C step in the C "
+        "driver (replaying the C run's raw inputs 5 times); there `fail` counts steps not "
+        "solved at first (recoveries, brakes) and `max|du0|` the largest difference of the "
+        "command from the Python step's. "
         "Exponent: slope of log(median) against log(N) for N = 20..60.", "",
         "| backend | solver | layout | " + " | ".join(f"N={n}" for n in ns)
         + " | exponent | fail | max\\|du0\\| |",

@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import ctypes
 import subprocess
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -88,10 +89,13 @@ def replay(folder: Path, rec: Recorder, work: Path) -> tuple[dict, np.ndarray]:
     return parse_summary(proc.stdout), np.loadtxt(outputs, ndmin=2)[:, :2]
 
 
-def measure(horizon: int, pedestrians: int, steps: int, work: Path) -> dict:
+def whole_step(scenario_of: Callable[[str], Scenario], work: Path) -> tuple[dict, dict]:
+    """Run ``scenario_of("python")`` and ``scenario_of("c")``, replay the C run's raw inputs
+    in the driver; the two runs' logs and the driver's summary. Raises if the Python step,
+    the C step and the driver do not command the same (to 1e-9)."""
     logs, recorder = {}, None
     for kind in ("python", "c"):
-        sc = scene(horizon, pedestrians, steps, kind)
+        sc = scenario_of(kind)
         ctrl = build_controller(sc, notify=lambda _: None)
         if kind == "c":
             if not isinstance(ctrl, CController):
@@ -101,13 +105,19 @@ def measure(horizon: int, pedestrians: int, steps: int, work: Path) -> dict:
         if result.error is not None:
             raise RuntimeError(f"{sc.name} ({kind}): {result.error}")
         logs[kind] = result.log
+    name = scenario_of("c").name
     if np.max(np.abs(logs["python"]["u"] - logs["c"]["u"])) > 1e-9:
-        raise RuntimeError(f"N={horizon}: the Python and the C step commanded differently")
-    folder = work / f"gen_N{horizon}"
-    build(generate(structure(scene(horizon, pedestrians, steps, "c")), folder), driver=True)
+        raise RuntimeError(f"{name}: the Python and the C step commanded differently")
+    folder = work / f"gen_{name}"
+    build(generate(structure(scenario_of("c")), folder), driver=True)
     summary, commands = replay(folder, recorder, work)
     if np.max(np.abs(commands - logs["c"]["u"])) > 1e-9:
-        raise RuntimeError(f"N={horizon}: the C driver commanded differently from the run")
+        raise RuntimeError(f"{name}: the C driver commanded differently from the run")
+    return logs, summary
+
+
+def measure(horizon: int, pedestrians: int, steps: int, work: Path) -> dict:
+    logs, summary = whole_step(lambda kind: scene(horizon, pedestrians, steps, kind), work)
     py, c = (1e6 * logs[k]["loop_time"] for k in ("python", "c"))
     return {"horizon": horizon, "pedestrians": pedestrians,
             "seen_median": int(np.median(logs["c"]["visible"].sum(axis=1))) if pedestrians

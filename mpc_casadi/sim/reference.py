@@ -7,6 +7,7 @@ xi_ref(k..k+N) (:class:`Follower`). Past its end, a timed reference stays at its
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -26,10 +27,17 @@ class TimedPath:
     def from_points(cls, waypoints, speed: float) -> TimedPath:
         return cls(np.asarray(waypoints, dtype=float).reshape(-1, 2), float(speed))
 
-    @property
+    @cached_property  # sampled every step: the polyline's lengths are computed once
     def arc_lengths(self) -> np.ndarray:
         seg = np.linalg.norm(np.diff(self.waypoints, axis=0), axis=1)
         return np.concatenate([[0.0], np.cumsum(seg)])
+
+    @cached_property
+    def _knots(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(arc, x, y) without repeated waypoints, which add no length."""
+        arc = self.arc_lengths
+        keep = np.concatenate([[True], np.diff(arc) > 0])
+        return arc[keep], self.waypoints[keep, 0].copy(), self.waypoints[keep, 1].copy()
 
     @property
     def duration(self) -> float:
@@ -39,12 +47,10 @@ class TimedPath:
     def at(self, t) -> np.ndarray:
         """Positions at times t (...,) -> (..., 2)."""
         s = np.clip(np.asarray(t, dtype=float) * self.speed, 0.0, self.arc_lengths[-1])
-        arc = self.arc_lengths
-        if len(self.waypoints) == 1 or arc[-1] == 0.0:
+        if len(self.waypoints) == 1 or self.arc_lengths[-1] == 0.0:
             return np.broadcast_to(self.waypoints[0], s.shape + (2,)).copy()
-        keep = np.concatenate([[True], np.diff(arc) > 0])  # repeated waypoints add no length
-        arc, pts = arc[keep], self.waypoints[keep]
-        return np.stack([np.interp(s, arc, pts[:, 0]), np.interp(s, arc, pts[:, 1])], -1)
+        arc, x, y = self._knots
+        return np.stack([np.interp(s, arc, x), np.interp(s, arc, y)], -1)
 
     def window(self, t0: float, horizon: int, tau: float) -> np.ndarray:
         """xi_ref at t0, t0 + tau, ..., t0 + N tau: (N+1, 2)."""

@@ -9,6 +9,7 @@ return the states ``(n, 5) [x, y, vx, vy, r]`` the simulator logs and senses
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
@@ -55,8 +56,21 @@ class Walkers:
     def standing(self, t: float) -> np.ndarray:
         """(n,) who stands at time t: stopped by the schedule, or with nowhere to go."""
         stopped = (self.stop_at <= t) & (t < self.stop_at + self.stop_for)
-        idle = np.isnan(self.goal[:, 0]) & ~np.any(self.velocity, axis=1)
-        return stopped | idle
+        return stopped | self._idle
+
+    @cached_property  # asked every substep; the walkers do not change
+    def _idle(self) -> np.ndarray:
+        """(n,) who has nowhere to go: no goal and no velocity."""
+        return np.isnan(self.goal[:, 0]) & ~np.any(self.velocity, axis=1)
+
+    @cached_property
+    def group_speed(self) -> np.ndarray:
+        """(n,) preferred speeds, a group's members all at its slowest member's: a group
+        keeps together."""
+        speed = self.speed.copy()
+        for members in self.groups():
+            speed[members] = speed[members].min()
+        return speed
 
     def groups(self) -> list[list[int]]:
         """Indices of each group of two or more, in group-number order."""
@@ -83,21 +97,12 @@ def substeps(dt: float, max_step: float) -> int:
     return max(1, int(np.ceil(dt / max_step - 1e-9)))
 
 
-def group_speed(walkers: Walkers) -> np.ndarray:
-    """(n,) preferred speeds, a group's members all at its slowest member's: a group
-    keeps together."""
-    speed = walkers.speed.copy()
-    for members in walkers.groups():
-        speed[members] = speed[members].min()
-    return speed
-
-
 def preferred_velocity(walkers: Walkers, position: np.ndarray, t: float,
                        dt: float) -> np.ndarray:
     """(n, 2) where each wants to walk now: towards its goal at its speed (no farther
     than the goal within ``dt``; a group at its slowest member's speed), else its
     ``velocity``; zero while standing."""
-    speed = group_speed(walkers)
+    speed = walkers.group_speed
     to_goal = walkers.goal - position
     dist = np.linalg.norm(to_goal, axis=1)
     has_goal = ~np.isnan(dist)

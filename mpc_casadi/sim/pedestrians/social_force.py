@@ -18,7 +18,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from .model import Walkers, group_speed, substeps
+from .model import Walkers, substeps
 
 #: How far ahead a pedestrian without a goal aims, along its velocity [s].
 _AHEAD = 100.0
@@ -73,7 +73,7 @@ class SocialForce:
         self.walkers, self.k = walkers, 0
         rows = np.column_stack([walkers.position, walkers.velocity,
                                 self._goals(walkers.position, 0.0)])
-        speed = group_speed(walkers)  # a group walks at its slowest pace
+        speed = walkers.group_speed  # a group walks at its slowest pace
         if self.robot_visible:
             rows = np.vstack([rows, np.zeros(6)])  # placed by each step
             speed = np.append(speed, _ROBOT_MAX_SPEED)
