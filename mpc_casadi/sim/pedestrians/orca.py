@@ -48,6 +48,8 @@ class Orca:
             self.sim.addAgent(tuple(walkers.position[i]), s.neighbor_dist, s.max_neighbors,
                               s.time_horizon, s.time_horizon_obst, float(walkers.radius[i]),
                               float(self._top[i]), tuple(walkers.velocity[i]))
+        # every agent starts at its top speed; step() changes it only when one stops or goes
+        self._standing = np.zeros(len(walkers), dtype=bool)
         if self.robot_visible:
             self._robot = self.sim.addAgent(
                 (1e6, 1e6), s.neighbor_dist, s.max_neighbors, s.time_horizon,
@@ -67,9 +69,11 @@ class Orca:
             t = self.k * dt + j * h
             standing = w.standing(t)
             position = self._positions()
-            wanted = preferred_velocity(w, position, t, h)
-            for i in range(len(w)):
+            wanted = preferred_velocity(w, position, t, h).tolist()
+            for i in np.flatnonzero(standing != self._standing).tolist():
                 self.sim.setAgentMaxSpeed(i, 0.0 if standing[i] else float(self._top[i]))
+            self._standing = standing
+            for i in range(len(w)):
                 self.sim.setAgentPrefVelocity(i, tuple(wanted[i]))
             if self.robot_visible:  # where the robot is now, and how it moves
                 at = robot[:2] + robot[2:4] * (j * h)
