@@ -179,6 +179,7 @@ def run(scenario: Scenario, controller: Controller | None = None,
             p_measured = point_position(measured, rob.epsilon)
 
             window, goal_index, done = follower.follow(t, p, goal_index)
+            planned = window[0].copy()  # the planner's reference now, before anchor points
             if done:  # this step is still computed and logged: the log ends at the goal
                 time_to_goal = t
 
@@ -189,7 +190,7 @@ def run(scenario: Scenario, controller: Controller | None = None,
             loop_time = time.perf_counter() - start
 
             wheels, v, omega = world.wheels(out.wheels)  # saturated at the motors
-            log.append(t=t, pose=pose, p=p, ref=path.at(t) if not goal_mode else window[0],
+            log.append(t=t, pose=pose, p=p, ref=planned,
                        window=window, out=out, wheels=wheels, true_obs=true_obs,
                        visible=visible, loop_time=loop_time, goal_index=goal_index,
                        faults=injected.active(t))
