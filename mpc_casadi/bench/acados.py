@@ -1,26 +1,30 @@
 """The same MPC formulated in acados (``comma-deps-acados``), as an acados user would.
 
 An OCP with N shooting intervals, discrete dynamics and tf = N (acados multiplies stage
-costs by the interval, here 1; tau is a stage parameter of the dynamics). State
-x = (xi, u_prev, s): the position of P, the previous input (for the acceleration rows)
-and the slot slacks; input (u, w). acados' own soft constraints carry one slack per
-constraint row and stage, each with its own cost, which is not our QP (one slack per
-slot over the horizon, weighted once). Here s(0) = 0, s(i+1) = s(i) + w(i) with
-0 <= w <= 1 and s(N) <= 1, the half-plane of step i+1 is relaxed by dl s(i+1), and
-slack_weight |s(N)|^2 is the terminal cost. s is non-decreasing, so any answer's
-relaxations are covered by the constant s(N) from step 1 on: the feasible (u, s(N)) and
-the cost are ours, and so is the (unique) minimiser, term by term. (A free slack in x(0)
-would be simpler, but HPIPM returns NaN on it in this build.) Cost: nonlinear least
-squares with Gauss-Newton Hessian on linear residuals (xi - ref, u - f u_ref; terminal
-xi - ref, s), weights doubled for acados' factor 1/2. Constraints (``h`` expressions,
-linear in x and u for fixed parameters): the wheel-speed and reverse-speed rows of
-:func:`linear_velocity_rows`, |u - u_prev| <= du_max, and
-h . (xi + tau u) <= l - dl (1 - s - w) at stage i for step i+1 (steps 1..N).
+costs by the interval, here 1; tau is a stage parameter of the dynamics). Cost: nonlinear
+least squares with Gauss-Newton Hessian on linear residuals (xi - ref, u - f u_ref;
+terminal xi - ref), weights doubled for acados' factor 1/2. Constraints (``h``
+expressions, linear in x and u for fixed parameters): the wheel-speed and reverse-speed
+rows of :func:`linear_velocity_rows`, |u - u_prev| <= du_max (u_prev a state), and the
+half-plane of step i+1 at stage i on xi + tau u (steps 1..N). The slacks, two ways:
 
-Because the problem is a QP with linear dynamics and constraints, one SQP_RTI iteration
-(full step) lands on the QP's solution from any linearisation point. Solver: HPIPM with
-partial condensing to N // 4 stages, mode SPEED_ABS. Infinite bounds are replaced by
-``BIG``: HPIPM stalls on acados' infinity in this build.
+* ``slot`` (ours, term by term): one slack per half-plane slot over the horizon. State
+  s with s(0) = 0, s(i+1) = s(i) + w(i), inputs 0 <= w <= 1, s(N) <= 1; the half-plane
+  h . xi(i+1) <= l - dl (1 - s(i+1)); slack_weight |s(N)|^2 in the terminal cost (s in
+  units of 1/sqrt(slack_weight), weight 1, for HPIPM's sake). s is non-decreasing, so
+  the constant s(N) from step 1 on covers any answer's relaxations: the feasible
+  (u, s(N)) and the cost are ours, and so is the unique minimiser. (A free slack in x(0)
+  would be simpler, but HPIPM and qpOASES fail on it in this build.)
+* ``stage``: acados' own soft constraints, a slack per slot *and stage*, L2 penalty
+  Zl = Zu = 2 slack_weight on the scaled row (h . xi - l + dl) / dl, with the hard row
+  h . xi <= l for slack <= 1. Not our QP: every stage's slack is paid for, so with an
+  active slack its u0 moves away from ours (docs/codegen.md gives the numbers).
+
+One SQP_RTI iteration (full step) lands on the QP's solution from any linearisation
+point: the problem is a QP with linear dynamics and constraints. Solver: HPIPM with
+partial condensing to N // 4 stages, mode SPEED_ABS at its default tolerances (tighter
+ones made it fail or drift further here). Infinite bounds are replaced by ``BIG``: HPIPM
+stalls on acados' infinity in this build.
 
 Settings other than tau and the feedforward share are baked into the generated solver.
 Generated code and the OCP's json go to ``folder``, never to the working directory.
@@ -63,8 +67,7 @@ _LIBRARIES = tuple(ctypes.CDLL(os.path.join(acados.LIB_DIR, name)) for name in (
 from acados.acados_template import AcadosModel, AcadosOcp, AcadosOcpSolver  # noqa: E402
 
 Slack = Literal["slot", "stage"]
-"""``slot``: one slack per half-plane slot over the horizon, ours; ``stage``: acados' soft
-constraints, a slack per slot and stage."""
+"""The two slack forms of the module docstring."""
 
 #: Stands in for infinity in bounds (HPIPM stalls on acados' own infinity here).
 BIG = 1e4
