@@ -166,7 +166,9 @@ def run_benchmark(out_dir: Path, horizons=HORIZONS, steps=STEPS, quick=False,
         structure, calls = record(n, steps, cache, log)
         log(f"N={n}: recorded {len(calls)} closed-loop steps")
         default = cached_solver(structure, cache, log)
-        reference = [default.solve(s, d).u[0] for s, d in calls]
+        answers = [default.solve(s, d) for s, d in calls]
+        reference = [r.u[0] for r in answers]
+        idle = np.array([np.max(r.slack, initial=0.0) < 1e-6 for r in answers])
         for solver, layout in COMPILED[:1] if quick else COMPILED:
             st = replace(structure, solver=solver, layout=layout)
             backend = cached_solver(st, cache, log)
@@ -182,7 +184,7 @@ def run_benchmark(out_dir: Path, horizons=HORIZONS, steps=STEPS, quick=False,
                              *time_backend(factory(), calls, reference)))
             log(f"  {rows[-1]}")
         rows.extend(whole_step_rows(n, steps, work, log))
-        rows.extend(_peers(n, calls, reference, work / "acados", log))
+        rows.extend(_peers(n, calls, reference, idle, work / "acados", log))
     return rows
 
 
@@ -203,7 +205,7 @@ def whole_step_rows(n: int, steps: int, work: Path, log) -> list[Row]:
     return rows
 
 
-def _peers(n, calls, reference, work: Path, log) -> list[Row]:
+def _peers(n, calls, reference, idle, work: Path, log) -> list[Row]:
     rows = []
     try:
         from .peers import DoMpcBackend  # do-mpc: the optional 'peers' extra
@@ -212,14 +214,15 @@ def _peers(n, calls, reference, work: Path, log) -> list[Row]:
     else:
         rows.append(_row("do-mpc", "ipopt", "do-mpc", n,
                          *time_backend(DoMpcBackend(n, calls[0][0]), calls, reference)))
-    rows += _acados(n, calls, reference, work, log)
+    rows += _acados(n, calls, reference, idle, work, log)
     for row in rows:
         log(f"  {row}")
     return rows
 
 
-def _acados(n, calls, reference, work: Path, log) -> list[Row]:
-    """acados' rows: its own solve timer, and the whole Python call (setting the data)."""
+def _acados(n, calls, reference, idle, work: Path, log) -> list[Row]:
+    """acados' rows: its own solve timer, and the whole Python call (setting the data).
+    Logs max |du0| apart on the steps where our slacks are idle (< 1e-6) and active."""
     if acados_replay.missing():
         log(f"  acados not measured: {acados_replay.missing()}")
         return []
@@ -231,7 +234,12 @@ def _acados(n, calls, reference, work: Path, log) -> list[Row]:
             log(f"  acados not measured: {err}")
             return rows
         ok = got["ok"]
-        worst = float(np.max(np.abs(got["u0"][ok] - np.array(reference)[ok]), initial=0.0))
+        du0 = np.max(np.abs(got["u0"] - np.array(reference)), axis=1)
+        worst = float(np.max(du0[ok], initial=0.0))
+        log(f"  acados {layout} N={n}: max|du0| {np.max(du0[ok & idle], initial=0):.1e} on "
+            f"{int((ok & idle).sum())} slack-idle steps (99th percentile "
+            f"{np.quantile(du0[ok & idle], 0.99) if (ok & idle).any() else 0:.1e}), "
+            f"{np.max(du0[ok & ~idle], initial=0):.1e} on {int((ok & ~idle).sum())} active")
         for backend, key in (("acados", "own_us"), ("acados-call", "call_us")):
             rows.append(_row(backend, "hpipm", layout, n, got[key][ok], int((~ok).sum()), worst))
     return rows
