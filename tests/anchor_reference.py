@@ -1,7 +1,8 @@
-"""The anchor-point generator as it was before its speed-up, kept as the oracle that
+"""The anchor-point generator as it was before its speed-ups, kept as the oracle that
 tests/test_anchor_speedup.py holds the package's faster one against: the corridor points
-spliced pass by pass, the general polyline sampler, and the reference directions from a
-3-D distance array. Everything else is the package's own (unchanged by the speed-up)."""
+spliced pass by pass, the general polyline sampler, the reference directions from a
+3-D distance array, the merging index, required velocity, first collision and obstacle
+frames with NumPy scalars. Everything else is the package's own (unchanged by them)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,6 @@ from mpc_casadi.anchor.algorithm import (
     _validated,
     compute_linear_trajectory,
     get_closest_ref_point,
-    get_merging_index,
     get_merging_point,
     is_free_map,
     merge_trajectories,
@@ -27,11 +27,44 @@ from mpc_casadi.anchor.collision import (
     CONTACT_TOL,
     ObstacleFrame,
     Partitions,
-    first_collision,
-    required_velocity,
 )
 from mpc_casadi.anchor.effective import STANDING_SPEED
 from mpc_casadi.base.geometry import TINY
+
+
+def get_merging_index(traj: np.ndarray, k_c: int, n_c: int, robot_radius: float) -> int:
+    k_end = k_c + n_c
+    if k_end >= len(traj):
+        return len(traj) - 1
+    rest = traj[k_end + 1:] - traj[k_end]
+    hits = np.flatnonzero(rest[:, 0] ** 2 + rest[:, 1] ** 2 >= robot_radius**2)
+    return int(k_end + 1 + hits[0]) if len(hits) else len(traj) - 1
+
+
+def required_velocity_v_r(traj: np.ndarray, parts: Partitions, row: int) -> float:
+    """||V_r|| (Eq. 4.23), as the package's required_velocity computed it."""
+    k_c = int(parts.k_c[row])
+    steps = np.diff(np.asarray(traj, float)[: k_c + 1], axis=0)
+    s_c = float(np.hypot(steps[:, 0], steps[:, 1]).sum())
+    return s_c / max(float(parts.t_c[row]), TINY)
+
+
+def first_collision(parts: Partitions) -> int | None:
+    rows = np.flatnonzero(parts.suitable).tolist()
+    if not rows:
+        return None
+    obstacle, t_c, k_c = parts.obstacle.tolist(), parts.t_c.tolist(), parts.k_c.tolist()
+    best: dict[int, int] = {}
+    for r in rows:
+        j = obstacle[r]
+        if j not in best or t_c[r] < t_c[best[j]]:
+            best[j] = r
+    return min(best.values(), key=lambda r: (k_c[r], t_c[r]))
+
+
+def local_frame(frame: ObstacleFrame, j: int) -> LocalFrame:
+    return LocalFrame(tuple(frame.p_o[j]), tuple(frame.e[j]), tuple(frame.n[j]),
+                      float(frame.d_s[j]))
 
 
 def _empty() -> Partitions:
@@ -268,7 +301,7 @@ def modify_trajectory(t_ref: np.ndarray, robot_position: np.ndarray, obstacles: 
         i_ref, p_ref = get_closest_ref_point(work.ref_points, k_c)
         k_end = min(k_c + n_c, len(work.traj) - 1)
         exit_point = work.traj[k_end]
-        local = LocalFrame.of(frame, j)
+        local = local_frame(frame, j)
         p_a, sigma, kind, escape = get_anchor_point(p_ref, local, local.to_local(exit_point)[1])
         k_f = max(get_merging_index(work.traj, k_c, n_c, params.robot_radius), i_ref)
         p_f = work.traj[k_f]
@@ -280,8 +313,7 @@ def modify_trajectory(t_ref: np.ndarray, robot_position: np.ndarray, obstacles: 
             stop = StopReason.MAP
             break
         origin = int(work.origin[k_f])
-        v_r = required_velocity(work.traj, parts, row, frame, params.tau, params.margin_before,
-                                params.margin_after).v_r
+        v_r = required_velocity_v_r(work.traj, parts, row)
         merge_avoidance_trajectory(work, i_ref, corners, k_f, params.spacing, frame)
         avoidances.append(Avoidance(
             obstacle=j, reference_point=np.array(p_ref, float), anchor_point=p_a,

@@ -180,14 +180,26 @@ def get_closest_ref_point(ref_points: list[tuple[int, np.ndarray]], k_c: int
     return max(before, key=lambda rp: rp[0]) if before else ref_points[0]
 
 
+#: Samples after a partition that :func:`get_merging_index` checks one by one.
+_NEAR = 16
+
+
 def get_merging_index(traj: np.ndarray, k_c: int, n_c: int, robot_radius: float) -> int:
     """k_f (Eq. 4.26-4.27): first index after the partition at least r_w from its end."""
     k_end = k_c + n_c
     if k_end >= len(traj):
         return len(traj) - 1
-    rest = traj[k_end + 1:] - traj[k_end]
-    hits = np.flatnonzero(rest[:, 0] ** 2 + rest[:, 1] ** 2 >= robot_radius**2)
-    return int(k_end + 1 + hits[0]) if len(hits) else len(traj) - 1
+    # Usually a few samples on: look at those one by one (the same arithmetic as the
+    # arrays below), and at the rest of the trajectory only if none is far enough.
+    r2 = robot_radius**2
+    x0, y0 = traj[k_end].tolist()
+    for i, (x, y) in enumerate(traj[k_end + 1:k_end + 1 + _NEAR].tolist(), k_end + 1):
+        dx, dy = x - x0, y - y0
+        if dx * dx + dy * dy >= r2:
+            return i
+    rest = traj[k_end + 1 + _NEAR:] - traj[k_end]
+    hits = np.flatnonzero(rest[:, 0] ** 2 + rest[:, 1] ** 2 >= r2)
+    return int(k_end + 1 + _NEAR + hits[0]) if len(hits) else len(traj) - 1
 
 
 def is_free_map(corners: np.ndarray, segments: np.ndarray, robot_radius: float) -> bool:
@@ -212,7 +224,7 @@ def merge_avoidance_trajectory(work: _Working, i_ref: int, corners: np.ndarray, 
     new_len = len(samples)
     proj, inside = projected(samples, frame)
     work.proj = np.concatenate([work.proj[:i_ref], proj, work.proj[k_f:]])
-    work.inside = np.concatenate([work.inside[:i_ref], inside, work.inside[k_f:]])
+    work.inside = np.concatenate([work.inside[:i_ref], inside[:-1], work.inside[k_f:]])
     work.traj = np.concatenate([work.traj[:i_ref], samples, work.traj[k_f:]])
     work.origin = np.concatenate([work.origin[:i_ref], np.full(new_len, -1),
                                   work.origin[k_f:]])

@@ -45,8 +45,9 @@ class LocalFrame:
 
     @classmethod
     def of(cls, frame: ObstacleFrame, j: int) -> LocalFrame:
-        return cls(tuple(frame.p_o[j]), tuple(frame.e[j]), tuple(frame.n[j]),
-                   float(frame.d_s[j]))
+        # Python floats: the scalar arithmetic below is faster on them than on NumPy's
+        return cls(tuple(frame.p_o[j].tolist()), tuple(frame.e[j].tolist()),
+                   tuple(frame.n[j].tolist()), float(frame.d_s[j]))
 
     def to_local(self, p) -> tuple[float, float]:
         dx, dy = float(p[0]) - self.p_o[0], float(p[1]) - self.p_o[1]

@@ -125,17 +125,19 @@ def _empty() -> Partitions:
 
 def projected(traj: np.ndarray, frame: ObstacleFrame) -> tuple[np.ndarray, np.ndarray]:
     """Where each point of ``traj`` (K, 2) lies for every obstacle: (coordinates (K, 2n),
-    inside (K, n)). The coordinates are the signed distance to the obstacle's line of
+    inside (K + 1, n)). The coordinates are the signed distance to the obstacle's line of
     motion l_v, then the coordinate along V_o from its centre [m]; inside: strictly
     between l_s and l_f (a leg along l_s or l_f only touches E) and in front of l_b
-    (first line of Eq. 4.19; ignored obstacles have a negative corridor half-width).
+    (first line of Eq. 4.19; ignored obstacles have a negative corridor half-width), and
+    a last row False, which ends every obstacle's last run (:func:`partitions`).
     Neither depends on time: when Algorithm 2 splices an avoidance trajectory in, only
     the new samples are projected, and spliced in alike."""
     proj = np.asarray(traj, dtype=float) @ frame.axes
     proj -= frame.axes_offset
     n_obs = len(frame)
-    inside = np.abs(proj[:, :n_obs]) < frame.corridor
-    inside &= proj[:, n_obs:] >= -frame.d_s
+    inside = np.zeros((len(proj) + 1, n_obs), bool)
+    np.less(np.abs(proj[:, :n_obs]), frame.corridor, out=inside[:-1])
+    inside[:-1] &= proj[:, n_obs:] >= -frame.d_s
     return proj, inside
 
 
@@ -143,12 +145,20 @@ def partitions(proj: np.ndarray, inside: np.ndarray, frame: ObstacleFrame, tau: 
                margin_before: float, margin_after: float = 0.0) -> Partitions:
     """The partitions of a trajectory from its :func:`projected` points, point i being
     reached at time i*tau; sorted by obstacle, then index."""
-    obs, pts = np.nonzero(inside.T)  # sorted by obstacle, then index
-    if len(pts) == 0:
+    # Flat indices into inside.T: sorted by obstacle, then index, and consecutive only
+    # within a run (the last row of inside is False). Method calls and take rather than
+    # np.nonzero and fancy indexing: the same numbers in half the time on these sizes.
+    flat = inside.T.ravel().nonzero()[0]
+    if len(flat) == 0:
         return _empty()
     n_obs = len(frame)
-    lat_m, lon_m = proj[pts, obs], proj[pts, obs + n_obs]
-    ds_m, sp_m = frame.d_s[obs], frame.speed_safe[obs]
+    obs, pts = np.divmod(flat, len(inside))
+    at = pts * (2 * n_obs)
+    at += obs
+    lat_m = proj.take(at)
+    at += n_obs
+    lon_m = proj.take(at)
+    ds_m, sp_m = frame.d_s.take(obs), frame.speed_safe.take(obs)
     half = np.sqrt(np.maximum(ds_m * ds_m - lat_m * lat_m, 0.0))
     # Reached (at i*tau) while E covers the point, -half < lon - v t < half, widened by
     # the margins; strict, so a trajectory touching E (as T_A does) is not a collision.
@@ -156,16 +166,16 @@ def partitions(proj: np.ndarray, inside: np.ndarray, frame: ObstacleFrame, tau: 
     conflict = ((ahead < half + sp_m * margin_before)
                 & (ahead > -half - sp_m * margin_after + CONTACT_TOL))
 
-    new_run = np.empty(len(pts), bool)
+    new_run = np.empty(len(flat), bool)
     new_run[0] = True
-    np.not_equal(pts[1:] - pts[:-1], 1, out=new_run[1:])
-    new_run[1:] |= obs[1:] != obs[:-1]
-    first = np.flatnonzero(new_run)
-    last = np.empty_like(first)
-    last[:-1], last[-1] = first[1:], len(pts)
+    np.not_equal(flat[1:] - flat[:-1], 1, out=new_run[1:])
+    first = new_run.nonzero()[0]
+    size = np.empty_like(first)
+    size[:-1], size[-1] = first[1:], len(flat)
+    size -= first
     suitable = np.logical_or.reduceat(conflict, first)
-    t_c = (lon_m[first] + ds_m[first]) / sp_m[first]
-    return Partitions(obs[first], pts[first], last - first, t_c, suitable)
+    t_c = (lon_m.take(first) + ds_m.take(first)) / sp_m.take(first)
+    return Partitions(obs.take(first), pts.take(first), size, t_c, suitable)
 
 
 def potential_collisions(traj: np.ndarray, frame: ObstacleFrame, tau: float,
@@ -198,7 +208,8 @@ def required_velocity(traj: np.ndarray, parts: Partitions, row: int, frame: Obst
     margin_after is V_lo < ||V_r|| < V_hi with V = v (t - margin) / t_c.
     """
     k_c, j = int(parts.k_c[row]), int(parts.obstacle[row])
-    steps = np.diff(np.asarray(traj, float)[: k_c + 1], axis=0)
+    head = np.asarray(traj, float)[: k_c + 1]
+    steps = head[1:] - head[:-1]  # np.diff without its overhead
     s_c = float(np.hypot(steps[:, 0], steps[:, 1]).sum())
     dx, dy = float(traj[k_c][0] - frame.p_o[j, 0]), float(traj[k_c][1] - frame.p_o[j, 1])
     ex, ey = float(frame.e[j, 0]), float(frame.e[j, 1])
@@ -218,7 +229,7 @@ def first_collision(parts: Partitions) -> int | None:
     Per obstacle, the suitable partition with the smallest t_c (thesis, after Eq. 4.23);
     among obstacles, the one met first along the trajectory (smallest k_c, then t_c).
     """
-    rows = np.flatnonzero(parts.suitable).tolist()
+    rows = parts.suitable.nonzero()[0].tolist()
     if not rows:
         return None
     obstacle, t_c, k_c = parts.obstacle.tolist(), parts.t_c.tolist(), parts.k_c.tolist()

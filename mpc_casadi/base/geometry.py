@@ -155,10 +155,17 @@ def polyline_samples(corners: np.ndarray, spacing: float) -> tuple[np.ndarray, n
         return np.empty((0, 2)), np.zeros(len(corners), dtype=int)
     arc, seg = np.array(arc_list), np.array(seg_list)
     s = np.arange(0.0, total - 1e-9, spacing)
-    leg = np.minimum(np.searchsorted(arc, s, side="right") - 1, len(seg) - 1)
-    frac = (s - arc[leg]) / seg[leg]
-    samples = corners[leg] + frac[:, None] * legs[leg]
-    return samples, np.searchsorted(s, arc - 1e-9)
+    # ndarray methods and take, not the np.* wrappers and fancy indexing: same numbers,
+    # a third of the time on these short arrays.
+    leg = arc.searchsorted(s, "right")
+    leg -= 1
+    np.minimum(leg, len(seg) - 1, out=leg)
+    frac = s - arc.take(leg)
+    frac /= seg.take(leg)
+    samples = legs.take(leg, axis=0)
+    samples *= frac[:, None]
+    samples += corners.take(leg, axis=0)
+    return samples, s.searchsorted(arc - 1e-9)
 
 
 def unit_or(v: np.ndarray, fallback: np.ndarray, tiny: float = 1e-9) -> np.ndarray:
