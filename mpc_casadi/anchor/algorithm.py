@@ -22,15 +22,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..base.geometry import norm, polyline_samples, segment_segment_distance
+from ..base.geometry import TINY, norm, polyline_samples, segment_segment_distance
 from .anchor_point import AnchorKind, LocalFrame, get_anchor_point, get_avoidance_trajectory
 from .collision import (
     ObstacleFrame,
     Partitions,
     first_collision,
     partitions,
+    path_length,
     projected,
-    required_velocity,
 )
 from .effective import effective_obstacles, leave_to_mpc
 
@@ -324,13 +324,13 @@ def modify_trajectory(t_ref: np.ndarray, robot_position: np.ndarray, obstacles: 
             stop = StopReason.MAP
             break
         origin = int(work.origin[k_f])
-        v_r = required_velocity(work.traj, parts, row, frame, params.tau, params.margin_before,
-                                params.margin_after).v_r
+        t_c = float(parts.t_c[row])
+        v_r = path_length(work.traj, k_c) / max(t_c, TINY)  # Eq. 4.23, as required_velocity
         merge_avoidance_trajectory(work, i_ref, corners, k_f, params.spacing, frame)
         avoidances.append(Avoidance(
             obstacle=j, reference_point=np.array(p_ref, float), anchor_point=p_a,
             start_point=p_as, finish_point=p_af, merging_point=p_f.copy(), corners=corners,
-            k_c=k_c, n_c=n_c, t_c=float(parts.t_c[row]), v_r=v_r, kind=kind,
+            k_c=k_c, n_c=n_c, t_c=t_c, v_r=v_r, kind=kind,
             ref_index=origin if origin >= 0 else None))
 
     new_ref, p_star = t_ref, None

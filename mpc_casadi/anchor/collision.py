@@ -81,7 +81,7 @@ class ObstacleFrame:
         still = speed <= TINY
         e = obs[:, 2:4] / np.where(still, 1.0, speed)[:, None]
         e[still] = (1.0, 0.0)
-        n = np.column_stack([-e[:, 1], e[:, 0]])
+        n = e[:, ::-1] * (-1.0, 1.0)  # e rotated +90 deg (exact, as -e_y, e_x)
         d_s = np.maximum(obs[:, 4], 0.0) + extra_radius
         moving = finite & (speed >= min_speed)
         axes = np.concatenate([n, e]).T
@@ -152,7 +152,8 @@ def partitions(proj: np.ndarray, inside: np.ndarray, frame: ObstacleFrame, tau: 
     if len(flat) == 0:
         return _empty()
     n_obs = len(frame)
-    obs, pts = np.divmod(flat, len(inside))
+    obs = flat // len(inside)
+    pts = flat - obs * len(inside)
     at = pts * (2 * n_obs)
     at += obs
     lat_m = proj.take(at)
@@ -198,6 +199,13 @@ class RequiredVelocity:
     """Above this E has left the first point when the trajectory arrives [m/s]."""
 
 
+def path_length(traj: np.ndarray, k: int) -> float:
+    """s_c: length of ``traj`` (K, 2) from its start to sample k [m]."""
+    head = np.asarray(traj, float)[: k + 1]
+    steps = head[1:] - head[:-1]  # np.diff without its overhead
+    return float(np.hypot(steps[:, 0], steps[:, 1]).sum())
+
+
 def required_velocity(traj: np.ndarray, parts: Partitions, row: int, frame: ObstacleFrame,
                       tau: float, margin_before: float, margin_after: float = 0.0
                       ) -> RequiredVelocity:
@@ -208,9 +216,7 @@ def required_velocity(traj: np.ndarray, parts: Partitions, row: int, frame: Obst
     margin_after is V_lo < ||V_r|| < V_hi with V = v (t - margin) / t_c.
     """
     k_c, j = int(parts.k_c[row]), int(parts.obstacle[row])
-    head = np.asarray(traj, float)[: k_c + 1]
-    steps = head[1:] - head[:-1]  # np.diff without its overhead
-    s_c = float(np.hypot(steps[:, 0], steps[:, 1]).sum())
+    s_c = path_length(traj, k_c)
     dx, dy = float(traj[k_c][0] - frame.p_o[j, 0]), float(traj[k_c][1] - frame.p_o[j, 1])
     ex, ey = float(frame.e[j, 0]), float(frame.e[j, 1])
     lat, lon = -ey * dx + ex * dy, ex * dx + ey * dy

@@ -37,20 +37,23 @@ def reference_directions(t_ref: np.ndarray, points: np.ndarray, fallback: np.nda
     out = np.asarray(fallback, dtype=float).copy()
     if len(t_ref) < 2 or len(points) == 0:
         return out
-    legs = np.diff(t_ref, axis=0)
+    # ndarray methods, take and views rather than np.diff, np.flatnonzero and fancy
+    # indexing: the same numbers with less overhead on these short arrays
+    legs = t_ref[1:] - t_ref[:-1]
     length = np.hypot(legs[:, 0], legs[:, 1])
-    moving = np.flatnonzero(length > 1e-9)
+    moving = (length > 1e-9).nonzero()[0]
     if len(moving) == 0:
         return out
     # the nearest sample that starts a leg of non-zero length
+    starts = t_ref[:-1] if len(moving) == len(legs) else t_ref.take(moving, axis=0)
     points = np.asarray(points, dtype=float)
-    dx = t_ref[moving, 0][None, :] - points[:, 0, None]
-    dy = t_ref[moving, 1][None, :] - points[:, 1, None]
+    dx = starts[:, 0] - points[:, 0, None]
+    dy = starts[:, 1] - points[:, 1, None]
     dx *= dx
     dy *= dy
     dx += dy
-    leg = moving[np.argmin(np.sqrt(dx, out=dx), axis=1)]  # the norm, as np.linalg.norm
-    return legs[leg] / length[leg][:, None]
+    leg = moving.take(np.sqrt(dx, out=dx).argmin(axis=1))  # the norm, as np.linalg.norm
+    return legs.take(leg, axis=0) / length.take(leg)[:, None]
 
 
 def effective_obstacles(obstacles: np.ndarray, t_ref: np.ndarray, robot: np.ndarray,
@@ -61,15 +64,24 @@ def effective_obstacles(obstacles: np.ndarray, t_ref: np.ndarray, robot: np.ndar
     if len(obs) == 0:
         return obs
     finite = np.isfinite(obs).all(axis=1)
-    towards = np.where(finite[:, None], np.asarray(robot, dtype=float) - obs[:, :2], 0.0)
+    all_finite = finite.all()
+    towards = np.asarray(robot, dtype=float) - obs[:, :2]
+    if not all_finite:
+        towards = np.where(finite[:, None], towards, 0.0)
     norm = np.hypot(towards[:, 0], towards[:, 1])
-    fallback = -towards / np.where(norm > 1e-9, norm, 1.0)[:, None]
-    fallback[norm <= 1e-9] = (1.0, 0.0)
+    near = norm <= 1e-9
+    if near.any():
+        fallback = -towards / np.where(near, 1.0, norm)[:, None]
+        fallback[near] = (1.0, 0.0)
+    else:
+        fallback = -towards / norm[:, None]
     along = reference_directions(t_ref, obs[:, :2], fallback)
     v = obs[:, 2:4]
     v_along = np.einsum("ij,ij->i", v, along)
     v_across = np.hypot(*(v - v_along[:, None] * along).T)
-    standing = (v_across < crossing_speed) & (v_along > -crossing_speed) & finite
+    standing = (v_across < crossing_speed) & (v_along > -crossing_speed)
+    if not all_finite:
+        standing &= finite
     obs[standing, 2:4] = -STANDING_SPEED * along[standing]
     return obs
 
