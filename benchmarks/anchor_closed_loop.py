@@ -11,6 +11,9 @@ Runs episodes of a campaign (default ``campaigns/visible_orca_10.yaml``, variant
   ``--repeats`` times, the fastest kept (CPU time of this process): the generator's cost
   with the machine's noise taken out, and the worst steps named.
 
+Both report the median, p99 and max per step against the target: p99 under
+``TARGET_P99_MS`` (1 ms) with 10 pedestrians.
+
 Run from the repository root (the compiled solver goes to $MPC_CASADI_CACHE):
 
     python -m benchmarks.anchor_closed_loop [--seeds 8] [--repeats 5] [--campaign FILE]
@@ -34,6 +37,9 @@ from mpc_casadi.sim.loop import run
 
 CAMPAIGN = Path(__file__).resolve().parent.parent / "campaigns" / "visible_orca_10.yaml"
 
+#: The generator's budget per closed-loop step with 10 pedestrians: p99 below this [ms].
+TARGET_P99_MS = 1.0
+
 
 @contextlib.contextmanager
 def recording(inputs: list):
@@ -53,8 +59,10 @@ def recording(inputs: list):
 
 
 def stats(ms: np.ndarray) -> str:
-    return (f"median {np.median(ms):.3f} ms  p99 {np.percentile(ms, 99):.3f} ms  "
-            f"max {ms.max():.3f} ms")
+    p99 = np.percentile(ms, 99)
+    verdict = "under" if p99 < TARGET_P99_MS else "OVER"
+    return (f"median {np.median(ms):.3f} ms  p99 {p99:.3f} ms  max {ms.max():.3f} ms  "
+            f"(p99 {verdict} the {TARGET_P99_MS:g} ms target)")
 
 
 def main() -> None:
