@@ -224,7 +224,8 @@ def merge_avoidance_trajectory(work: _Working, i_ref: int, corners: np.ndarray, 
     new_len = len(samples)
     proj, inside = projected(samples, frame)
     work.proj = np.concatenate([work.proj[:i_ref], proj, work.proj[k_f:]])
-    work.inside = np.concatenate([work.inside[:i_ref], inside[:-1], work.inside[k_f:]])
+    work.inside = np.concatenate([work.inside[:, :i_ref], inside[:, :-1], work.inside[:, k_f:]],
+                                 axis=1)
     work.traj = np.concatenate([work.traj[:i_ref], samples, work.traj[k_f:]])
     work.origin = np.concatenate([work.origin[:i_ref], np.full(new_len, -1),
                                   work.origin[k_f:]])

@@ -125,19 +125,21 @@ def _empty() -> Partitions:
 
 def projected(traj: np.ndarray, frame: ObstacleFrame) -> tuple[np.ndarray, np.ndarray]:
     """Where each point of ``traj`` (K, 2) lies for every obstacle: (coordinates (K, 2n),
-    inside (K + 1, n)). The coordinates are the signed distance to the obstacle's line of
-    motion l_v, then the coordinate along V_o from its centre [m]; inside: strictly
-    between l_s and l_f (a leg along l_s or l_f only touches E) and in front of l_b
-    (first line of Eq. 4.19; ignored obstacles have a negative corridor half-width), and
-    a last row False, which ends every obstacle's last run (:func:`partitions`).
+    inside (n, K + 1)). The coordinates are the signed distance to the obstacle's line of
+    motion l_v, then the coordinate along V_o from its centre [m]; inside, one row per
+    obstacle: strictly between l_s and l_f (a leg along l_s or l_f only touches E) and in
+    front of l_b (first line of Eq. 4.19; ignored obstacles have a negative corridor
+    half-width), and a last column False, which ends every obstacle's last run
+    (:func:`partitions`).
     Neither depends on time: when Algorithm 2 splices an avoidance trajectory in, only
     the new samples are projected, and spliced in alike."""
     proj = np.asarray(traj, dtype=float) @ frame.axes
     proj -= frame.axes_offset
     n_obs = len(frame)
-    inside = np.zeros((len(proj) + 1, n_obs), bool)
-    np.less(np.abs(proj[:, :n_obs]), frame.corridor, out=inside[:-1])
-    inside[:-1] &= proj[:, n_obs:] >= -frame.d_s
+    near = np.abs(proj[:, :n_obs]) < frame.corridor
+    near &= proj[:, n_obs:] >= -frame.d_s
+    inside = np.zeros((n_obs, len(proj) + 1), bool)
+    inside[:, :-1] = near.T
     return proj, inside
 
 
@@ -145,15 +147,15 @@ def partitions(proj: np.ndarray, inside: np.ndarray, frame: ObstacleFrame, tau: 
                margin_before: float, margin_after: float = 0.0) -> Partitions:
     """The partitions of a trajectory from its :func:`projected` points, point i being
     reached at time i*tau; sorted by obstacle, then index."""
-    # Flat indices into inside.T: sorted by obstacle, then index, and consecutive only
-    # within a run (the last row of inside is False). Method calls and take rather than
+    # Flat indices into inside: sorted by obstacle, then index, and consecutive only
+    # within a run (the last column is False). Method calls and take rather than
     # np.nonzero and fancy indexing: the same numbers in half the time on these sizes.
-    flat = inside.T.ravel().nonzero()[0]
+    flat = inside.ravel().nonzero()[0]
     if len(flat) == 0:
         return _empty()
-    n_obs = len(frame)
-    obs = flat // len(inside)
-    pts = flat - obs * len(inside)
+    n_obs, width = inside.shape
+    obs = flat // width
+    pts = flat - obs * width
     at = pts * (2 * n_obs)
     at += obs
     lat_m = proj.take(at)
