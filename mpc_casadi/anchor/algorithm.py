@@ -22,15 +22,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..base.geometry import norm, polyline_samples, segment_segment_distance
+from ..base.geometry import TINY, norm, polyline_samples, segment_segment_distance
 from .anchor_point import AnchorKind, LocalFrame, get_anchor_point, get_avoidance_trajectory
 from .collision import (
     ObstacleFrame,
     Partitions,
     first_collision,
     partitions,
+    path_length,
     projected,
-    required_velocity,
 )
 from .effective import effective_obstacles, leave_to_mpc
 
@@ -180,14 +180,26 @@ def get_closest_ref_point(ref_points: list[tuple[int, np.ndarray]], k_c: int
     return max(before, key=lambda rp: rp[0]) if before else ref_points[0]
 
 
+#: Samples after a partition that :func:`get_merging_index` checks one by one.
+_NEAR = 16
+
+
 def get_merging_index(traj: np.ndarray, k_c: int, n_c: int, robot_radius: float) -> int:
     """k_f (Eq. 4.26-4.27): first index after the partition at least r_w from its end."""
     k_end = k_c + n_c
     if k_end >= len(traj):
         return len(traj) - 1
-    rest = traj[k_end + 1:] - traj[k_end]
-    hits = np.flatnonzero(rest[:, 0] ** 2 + rest[:, 1] ** 2 >= robot_radius**2)
-    return int(k_end + 1 + hits[0]) if len(hits) else len(traj) - 1
+    # Usually a few samples on: look at those one by one (the same arithmetic as the
+    # arrays below), and at the rest of the trajectory only if none is far enough.
+    r2 = robot_radius**2
+    x0, y0 = traj[k_end].tolist()
+    for i, (x, y) in enumerate(traj[k_end + 1:k_end + 1 + _NEAR].tolist(), k_end + 1):
+        dx, dy = x - x0, y - y0
+        if dx * dx + dy * dy >= r2:
+            return i
+    rest = traj[k_end + 1 + _NEAR:] - traj[k_end]
+    hits = np.flatnonzero(rest[:, 0] ** 2 + rest[:, 1] ** 2 >= r2)
+    return int(k_end + 1 + _NEAR + hits[0]) if len(hits) else len(traj) - 1
 
 
 def is_free_map(corners: np.ndarray, segments: np.ndarray, robot_radius: float) -> bool:
@@ -212,7 +224,8 @@ def merge_avoidance_trajectory(work: _Working, i_ref: int, corners: np.ndarray, 
     new_len = len(samples)
     proj, inside = projected(samples, frame)
     work.proj = np.concatenate([work.proj[:i_ref], proj, work.proj[k_f:]])
-    work.inside = np.concatenate([work.inside[:i_ref], inside, work.inside[k_f:]])
+    work.inside = np.concatenate([work.inside[:, :i_ref], inside[:, :-1], work.inside[:, k_f:]],
+                                 axis=1)
     work.traj = np.concatenate([work.traj[:i_ref], samples, work.traj[k_f:]])
     work.origin = np.concatenate([work.origin[:i_ref], np.full(new_len, -1),
                                   work.origin[k_f:]])
@@ -312,13 +325,13 @@ def modify_trajectory(t_ref: np.ndarray, robot_position: np.ndarray, obstacles: 
             stop = StopReason.MAP
             break
         origin = int(work.origin[k_f])
-        v_r = required_velocity(work.traj, parts, row, frame, params.tau, params.margin_before,
-                                params.margin_after).v_r
+        t_c = float(parts.t_c[row])
+        v_r = path_length(work.traj, k_c) / max(t_c, TINY)  # Eq. 4.23, as required_velocity
         merge_avoidance_trajectory(work, i_ref, corners, k_f, params.spacing, frame)
         avoidances.append(Avoidance(
             obstacle=j, reference_point=np.array(p_ref, float), anchor_point=p_a,
             start_point=p_as, finish_point=p_af, merging_point=p_f.copy(), corners=corners,
-            k_c=k_c, n_c=n_c, t_c=float(parts.t_c[row]), v_r=v_r, kind=kind,
+            k_c=k_c, n_c=n_c, t_c=t_c, v_r=v_r, kind=kind,
             ref_index=origin if origin >= 0 else None))
 
     new_ref, p_star = t_ref, None
