@@ -71,7 +71,12 @@ def test_bench_horizon_quick_writes_csv_table_and_plot(tmp_path):
         rows = list(csv.DictReader(f))
     assert {"backend", "solver", "N", "median_us", "p99_us", "steps"} <= set(rows[0])
     assert {r["backend"] for r in rows} >= {"compiled", "c-driver", "opti"}
-    assert all(int(r["steps"]) + int(r["failures"]) == 40 for r in rows)
+    # solvers time their successful solves; the whole step is timed on every step
+    assert all(int(r["steps"]) + int(r["failures"]) == 40 for r in rows
+               if not r["backend"].startswith("step-"))
+    steps = [r for r in rows if r["backend"].startswith("step-")]
+    assert {r["backend"] for r in steps} == {"step-python", "step-c", "step-c-driver"}
+    assert all(int(r["steps"]) == 40 and float(r["max_du0"]) <= 1e-9 for r in steps)
     assert (tmp_path / "horizon.md").read_text().startswith("# Loop time against horizon")
     assert (tmp_path / "horizon.png").stat().st_size > 0
 

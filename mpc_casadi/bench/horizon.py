@@ -28,6 +28,7 @@ from ..codegen.build import build
 from ..codegen.driver import parse_summary, write_inputs
 from ..codegen.generate import generate
 from ..control.backends import MpcBackend, make_backend
+from ..control.controller import Outcome
 from ..problem.parameters import pack_parameters
 from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
 from ..sim import adapters
@@ -191,15 +192,18 @@ def run_benchmark(out_dir: Path, horizons=HORIZONS, steps=STEPS, quick=False,
 def whole_step_rows(n: int, steps: int, work: Path, log) -> list[Row]:
     """The whole controller step on the same corridor: the closed-loop step of ``mpc-casadi
     run`` in Python and in C (``controller.step``), and the C step in the C driver replaying
-    the C run's raw inputs (``bench/step.py``). ``max_du0``: the largest difference of the
-    command from the Python step's."""
+    the C run's raw inputs (``bench/step.py``). Every step is timed; ``failures``: the
+    steps not solved at first (recoveries, brakes), the same in the three; ``max_du0``:
+    the largest difference of the command from the Python step's."""
     logs, summary = whole_step(lambda kind: bench_scenario(n, steps, kind), work)
     python_u = logs["python"]["u"]
-    rows = [_row(f"step-{kind}", "daqp", "positions", n, 1e6 * logs[kind]["loop_time"], 0,
-                 float(np.max(np.abs(logs[kind]["u"] - python_u))))
+    unsolved = int(np.sum(logs["c"]["outcome"] != Outcome.SOLVED.value))
+    rows = [_row(f"step-{kind}", "daqp", "positions", n, 1e6 * logs[kind]["loop_time"],
+                 unsolved, float(np.max(np.abs(logs[kind]["u"] - python_u))))
             for kind in ("python", "c")]
+    # the driver replays every step REPEAT times: its median and p99 are over all of them
     rows.append(Row("step-c-driver", "daqp", "positions", n, summary["median_us"],
-                    summary["p99_us"], int(summary["steps"]), int(summary["failures"]), 0.0))
+                    summary["p99_us"], len(python_u), int(summary["failures"]), 0.0))
     for r in rows:
         log(f"  {r}")
     return rows
