@@ -59,6 +59,12 @@ def test_rk4_of_one_pose_is_the_array_version_bit_for_bit(x, y, theta, v, w, dt,
     np.testing.assert_array_equal(one, rows[0])
 
 
+@given(st.floats(-50.0, 50.0), st.floats(-50.0, 50.0), angle, length)
+def test_point_position_of_one_pose_is_the_array_version_bit_for_bit(x, y, theta, eps):
+    one = model.point_position(np.array([x, y, theta]), eps)
+    np.testing.assert_array_equal(one, model.point_position(np.array([[x, y, theta]]), eps)[0])
+
+
 def test_euler_model_matches_eq_3_28():
     a, b = model.euler_matrices(0.2)
     np.testing.assert_array_equal(a, np.eye(2))

@@ -76,6 +76,9 @@ def wheels_to_point(omega_r, omega_l, theta, epsilon, wheel_radius, wheel_distan
 def point_position(pose, epsilon):
     """Axle pose (..., 3) [x, y, theta] -> position of P (..., 2) (Eq. 3.20)."""
     pose = np.asarray(pose, dtype=float)
+    if pose.shape == (3,) and np.ndim(epsilon) == 0:  # every step: floats, same arithmetic
+        x, y, th = pose.tolist()
+        return np.array([x + epsilon * math.cos(th), y + epsilon * math.sin(th)])
     th = pose[..., 2]
     return np.stack([pose[..., 0] + epsilon * np.cos(th), pose[..., 1] + epsilon * np.sin(th)], -1)
 

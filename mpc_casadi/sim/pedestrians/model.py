@@ -98,10 +98,11 @@ def substeps(dt: float, max_step: float) -> int:
 
 
 def preferred_velocity(walkers: Walkers, position: np.ndarray, t: float,
-                       dt: float) -> np.ndarray:
+                       dt: float, standing: np.ndarray | None = None) -> np.ndarray:
     """(n, 2) where each wants to walk now: towards its goal at its speed (no farther
     than the goal within ``dt``; a group at its slowest member's speed), else its
-    ``velocity``; zero while standing."""
+    ``velocity``; zero while standing (``standing``: ``walkers.standing(t)``, if the caller
+    has it already)."""
     speed = walkers.group_speed
     to_goal = walkers.goal - position
     dist = np.linalg.norm(to_goal, axis=1)
@@ -111,5 +112,5 @@ def preferred_velocity(walkers: Walkers, position: np.ndarray, t: float,
     scale = np.minimum(speed[moving], dist[moving] / dt) / dist[moving]
     out[has_goal] = 0.0
     out[moving] = to_goal[moving] * scale[:, None]
-    out[walkers.standing(t)] = 0.0
+    out[walkers.standing(t) if standing is None else standing] = 0.0
     return out

@@ -69,7 +69,7 @@ class Orca:
             t = self.k * dt + j * h
             standing = w.standing(t)
             position = self._positions()
-            wanted = preferred_velocity(w, position, t, h).tolist()
+            wanted = preferred_velocity(w, position, t, h, standing).tolist()
             for i in np.flatnonzero(standing != self._standing).tolist():
                 self.sim.setAgentMaxSpeed(i, 0.0 if standing[i] else float(self._top[i]))
             self._standing = standing
