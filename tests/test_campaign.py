@@ -168,3 +168,20 @@ def test_a_campaign_killed_part_way_resumes_with_every_episode_counted_once(tmp_
     rows = rows_of(out)
     assert len(rows) == 12
     assert len({(r["seed"], r["variant"]) for r in rows}) == 12
+
+
+def test_the_c_step_runs_the_same_episodes_as_the_python_step():
+    # bench campaign compares their rates on this premise: equal work
+    from mpc_casadi.bench.campaign import campaign
+    from mpc_casadi.control.c_step import CController
+    from mpc_casadi.sim.adapters import build_controller
+
+    got = {}
+    for step in ("python", "c"):
+        spec = _ADAPTER.validate_python(campaign(4, "anchor_plain", step))
+        ctrl = build_controller(spec.episode(1000, "anchor_plain"), notify=lambda _: None)
+        assert isinstance(ctrl, CController) == (step == "c")
+        got[step] = [run_episode(json.dumps(asdict(spec)), seed, "anchor_plain", None)
+                     for seed in spec.seeds()]
+    assert got["c"] == got["python"]
+    assert any(m["success"] for _, _, m in got["c"])
