@@ -18,12 +18,15 @@ from pathlib import Path
 import pytest
 import yaml
 
+from mpc_casadi.bench.campaign import campaign as bench_campaign
 from mpc_casadi.campaign.families import FAMILIES, FamilySettings, generate
 from mpc_casadi.campaign.runner import run_campaign, run_episode
 from mpc_casadi.campaign.spec import _ADAPTER, load_campaign
 from mpc_casadi.campaign.store import RESULTS, Store
 from mpc_casadi.cli import main
+from mpc_casadi.control.c_step import CController
 from mpc_casadi.report.metrics import episode_metrics
+from mpc_casadi.sim.adapters import build_controller
 from mpc_casadi.sim.config import load_scenario, scenario_from_dict
 from mpc_casadi.sim.loop import run
 
@@ -172,13 +175,9 @@ def test_a_campaign_killed_part_way_resumes_with_every_episode_counted_once(tmp_
 
 def test_the_c_step_runs_the_same_episodes_as_the_python_step():
     # bench campaign compares their rates on this premise: equal work
-    from mpc_casadi.bench.campaign import campaign
-    from mpc_casadi.control.c_step import CController
-    from mpc_casadi.sim.adapters import build_controller
-
     got = {}
     for step in ("python", "c"):
-        spec = _ADAPTER.validate_python(campaign(4, "anchor_plain", step))
+        spec = _ADAPTER.validate_python(bench_campaign(4, "anchor_plain", step))
         ctrl = build_controller(spec.episode(1000, "anchor_plain"), notify=lambda _: None)
         assert isinstance(ctrl, CController) == (step == "c")
         got[step] = [run_episode(json.dumps(asdict(spec)), seed, "anchor_plain", None)
