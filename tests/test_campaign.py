@@ -1,6 +1,6 @@
 """Campaigns: generated scenes reproduced by `mpc-casadi run`, identical rows on 1 or 2
-Dask workers, a SIGKILLed campaign resumed with every episode counted once, the report,
-and one clear line for bad input."""
+Dask workers and with the C step or the Python one, a SIGKILLed campaign resumed with
+every episode counted once, the report, and one clear line for bad input."""
 
 from __future__ import annotations
 
