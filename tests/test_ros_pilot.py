@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from mpc_casadi.base.model import point_position, rk4_unicycle
+from mpc_casadi.control.c_step import CController
 from mpc_casadi.control.controller import Outcome
 from mpc_casadi.perception import laser
 from mpc_casadi.ros.params import from_parameters, scenario_of
@@ -77,3 +78,24 @@ def test_a_scan_in_the_sensors_order_placed_at_the_pose_is_the_simulators(theta)
     again = laser.placed(SPEC, pose, laser.sensor_ranges(SPEC, theta, world))
     assert np.array_equal(again.angles, world.angles)
     assert np.array_equal(again.ranges, world.ranges) and np.isfinite(world.ranges).any()
+
+
+def test_the_node_runs_the_c_step_when_asked_and_commands_what_the_python_step_does():
+    segments = np.array([[[-1.0, 0.9], [4.0, 0.9]], [[1.5, -0.5], [1.5, -0.2]]])
+    runs = {}
+    for step in ("python", "c"):
+        pilot = _pilot(**{"controller.horizon": 10, "controller.step": step})
+        assert isinstance(pilot.ctrl, CController) == (step == "c")
+        tau, pose, u = pilot.ctrl.settings.tau, np.array([-0.2, 0.0, 0.0]), []
+        pilot.plan("odom", np.array([[0.0, 0.0], [3.0, 0.0]]))
+        for k in range(60):
+            t = k * tau
+            pilot.odometry(t, "odom", pose)
+            world = laser.scan(SPEC, pose, segments, np.zeros((0, 3)), None)
+            pilot.scan(t, SPEC, laser.sensor_ranges(SPEC, pose[2], world))
+            tick = pilot.tick(t)
+            u.append((*tick.out.u, int(tick.outcome)))
+            pose = rk4_unicycle(pose, tick.v, tick.omega, tau, 10)
+        runs[step] = np.array(u)
+    np.testing.assert_allclose(runs["c"], runs["python"], rtol=0, atol=1e-9)
+    assert np.max(np.abs(runs["c"][:, :2])) > 0.1  # it moved
