@@ -116,14 +116,12 @@ def _rk4_one(pose: np.ndarray, v: float, omega: float, h: float, substeps: int) 
     half, sixth = 0.5 * h, h / 6.0
     for _ in range(substeps):
         c1, s1 = math.cos(th), math.sin(th)
-        t2 = th + half * omega
+        t2 = th + half * omega  # k2 and k3 are taken at the same heading
         c2, s2 = math.cos(t2), math.sin(t2)
-        t3 = th + half * omega
-        c3, s3 = math.cos(t3), math.sin(t3)
         t4 = th + h * omega
         c4, s4 = math.cos(t4), math.sin(t4)
-        x = x + sixth * (v * c1 + 2 * (v * c2) + 2 * (v * c3) + v * c4)
-        y = y + sixth * (v * s1 + 2 * (v * s2) + 2 * (v * s3) + v * s4)
+        x = x + sixth * (v * c1 + 2 * (v * c2) + 2 * (v * c2) + v * c4)
+        y = y + sixth * (v * s1 + 2 * (v * s2) + 2 * (v * s2) + v * s4)
         th = th + sixth * (omega + 2 * omega + 2 * omega + omega)
     return np.array([x, y, th])
 

@@ -31,8 +31,6 @@ HEADER = "mpc_controller.h"
 #: The replay driver of the whole step (``templates/mpc_step_driver.c``): recorded raw
 #: inputs through ``mpc_controller_step``, each call timed.
 STEP_DRIVER = "mpc_step_driver"
-#: Outcomes as the C numbers them (those of ``control.controller.Outcome``).
-OUTCOMES = ("SOLVED", "FALLBACK", "BRAKE", "RECOVERY", "BLIND")
 #: Faults injected into every QP solve of a step (``sim/faults.py``), as the C numbers them.
 QP_FAULTS = {None: 0, "solver_failure": 1, "solver_garbage": 2, "library_failure": 3}
 

@@ -45,9 +45,7 @@ class Generated:
         """C files of the step, compiled together (names inside the folder)."""
         if self.layout != "positions":
             return (f"{FUNCTION}.c",)
-        if controller.unsupported(self.structure) is None:  # the whole step too
-            return (*hot.SOURCES, controller.SOURCE)
-        return hot.SOURCES
+        return (*hot.SOURCES, controller.SOURCE) if self.has_step else hot.SOURCES
 
     @property
     def layout(self) -> str:

@@ -27,11 +27,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..anchor.loop import AnchorLoop
 from ..base.model import point_position, wheels_to_unicycle
+from ..control.c_step import CController
 from ..control.controller import Controller, Outcome, StepOutput
 from ..perception import laser, pipeline
 from ..perception.tracking import TrackerState
 from ..sim import adapters
+from ..sim.reference import Follower
 from .params import NodeParams, scenario_of
 
 #: Odometry kept to place a scan at its own stamp [messages].
@@ -76,8 +79,8 @@ class _Plan:
     """A plan being followed: the reference and where along it the robot is."""
 
     frame: str
-    follower: object
-    anchor: object
+    follower: Follower
+    anchor: AnchorLoop | None
     steps: int = 0
     goal_index: int = 0
     done: bool = False
@@ -118,7 +121,7 @@ class Tick:
 class Pilot:
     """The controller node's state and step, fed arrays."""
 
-    def __init__(self, params: NodeParams, controller: Controller):
+    def __init__(self, params: NodeParams, controller: Controller | CController):
         self.params = params
         self.scenario = scenario_of(params)
         self.ctrl = controller

@@ -171,7 +171,7 @@ def run(scenario: Scenario, controller: Controller | None = None,
                 snapshots = sensing.keep_snapshots(snapshots, t, sensed, pose, true_obs,
                                                    segments, rob.radius)
             else:
-                (seen, seen_index), walls = world.ground_truth(), segments
+                (seen, seen_index), walls = world.ground_truth(visible), segments
             # What the controller is given: faults act here (the plant is not touched).
             injected.now = t
             seen, walls, blind = injected.sense(t, pose, seen, walls)

@@ -55,11 +55,11 @@ class World:
         d = np.linalg.norm(self.obstacles[:, :2] - self.pose[:2], axis=1)
         return d <= self.scenario.sensor.range
 
-    def ground_truth(self) -> tuple[np.ndarray, np.ndarray]:
+    def ground_truth(self, visible: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """What an exact sensor sees (``sensor.mode: ground_truth``): the visible
         pedestrians (k, 5), their positions noisy by ``sensor.noise_std``, and their
-        scenario indices (k,)."""
-        visible = self.visible()
+        scenario indices (k,); ``visible``: :meth:`visible`, if the caller has it."""
+        visible = self.visible() if visible is None else visible
         seen = self.obstacles[visible].copy()
         noise = self.scenario.sensor.noise_std
         if noise > 0 and len(seen):
