@@ -15,13 +15,13 @@ from mpc_casadi.anchor.algorithm import (
     AnchorResult,
     Avoidance,
     StopReason,
-    _validated,
     compute_linear_trajectory,
     get_closest_ref_point,
     get_merging_point,
     is_free_map,
     merge_trajectories,
 )
+from mpc_casadi.anchor.algorithm import validated_inputs as _validated
 from mpc_casadi.anchor.anchor_point import LocalFrame, get_anchor_point, get_avoidance_trajectory
 from mpc_casadi.anchor.collision import (
     CONTACT_TOL,

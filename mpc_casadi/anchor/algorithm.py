@@ -262,7 +262,9 @@ def merge_trajectories(t_ref: np.ndarray, t_l: np.ndarray, ref_index: int) -> np
 
 # Algorithm 2 -------------------------------------------------------------------------
 
-def _validated(t_ref, robot_position, obstacles, segments):
+def validated_inputs(t_ref, robot_position, obstacles, segments):
+    """The inputs of :func:`modify_trajectory` as arrays of the right shapes, walls with a
+    non-finite number dropped; raises ValueError with one line on a bad T_ref or P."""
     t_ref = np.asarray(t_ref, dtype=float)
     if t_ref.ndim != 2 or t_ref.shape[1] != 2 or len(t_ref) == 0:
         raise ValueError(f"t_ref must have shape (M, 2) with M >= 1, got {t_ref.shape}")
@@ -287,7 +289,8 @@ def modify_trajectory(t_ref: np.ndarray, robot_position: np.ndarray, obstacles: 
     ignored; standing, slow and same-direction ones are passed, :mod:`.effective`);
     segments: (m, 2, 2).
     """
-    t_ref, robot, obstacles, segments = _validated(t_ref, robot_position, obstacles, segments)
+    t_ref, robot, obstacles, segments = validated_inputs(t_ref, robot_position, obstacles,
+                                                         segments)
     obstacles = leave_to_mpc(effective_obstacles(obstacles, t_ref, robot, params.crossing_speed),
                              t_ref[-1], params.extra_radius)
     frame = ObstacleFrame.from_array(obstacles, params.extra_radius, min_speed=0.0)

@@ -10,6 +10,7 @@ rectangular.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,6 +42,9 @@ class AnchorLoop:
     """T_ref(k): where to be at 0, tau, 2 tau, ... from the current step (M, 2) [m]."""
     max_obstacles: int
     """Slots for anchor/merging points in the record (the scenario's obstacle count)."""
+    generate: Callable[..., AnchorResult] = modify_trajectory
+    """Algorithm 2: :func:`modify_trajectory`, or its compiled form with the same
+    signature and answers (``codegen/anchor.py``)."""
 
     def step(self, p: np.ndarray, seen: np.ndarray, seen_index: np.ndarray,
              segments: np.ndarray) -> tuple[np.ndarray, AnchorLoop, dict[str, np.ndarray]]:
@@ -49,9 +53,10 @@ class AnchorLoop:
         ``seen_index`` maps rows of ``seen`` to the scenario's obstacle indices.
         """
         start = time.perf_counter()
-        res = modify_trajectory(self.t_ref, p, seen, segments, self.params)
+        res = self.generate(self.t_ref, p, seen, segments, self.params)
         elapsed = time.perf_counter() - start
-        nxt = AnchorLoop(self.params, self.horizon, shift(res.t_ref), self.max_obstacles)
+        nxt = AnchorLoop(self.params, self.horizon, shift(res.t_ref), self.max_obstacles,
+                         self.generate)
         return window(res.t_new, self.horizon), nxt, self.record(res, seen_index, elapsed)
 
     def record(self, res: AnchorResult, seen_index: np.ndarray, elapsed: float

@@ -26,7 +26,7 @@ from tqdm import tqdm
 
 from ..base.errors import UserError
 from ..report.metrics import episode_metrics
-from ..sim.adapters import build_controller, structure
+from ..sim.adapters import anchor_generator, build_controller, structure
 from ..sim.loop import run
 from .spec import _ADAPTER, CampaignSpec
 from .store import RESULTS, Store
@@ -43,6 +43,14 @@ class _WorkerCache:
     def __init__(self, cache_dir: str | None):
         self.cache_dir = cache_dir
         self.backends: dict = {}
+        self.anchor_generators: dict = {}
+
+    def anchor_generator(self, scenario):
+        key = scenario.controller.step
+        if key not in self.anchor_generators:
+            self.anchor_generators[key] = anchor_generator(scenario, self.cache_dir,
+                                                           notify=lambda _: None)
+        return self.anchor_generators[key]
 
     def backend(self, scenario):
         key = (structure(scenario), scenario.controller.backend)
@@ -73,8 +81,9 @@ def run_episode(spec_json: str, seed: int, variant: str, cache_dir: str | None
     """One episode: (seed, variant, its metrics). Runs on a worker."""
     spec = _ADAPTER.validate_json(spec_json, strict=True)
     scenario = spec.episode(seed, variant)
-    controller = build_controller(scenario, backend=_cache(cache_dir).backend(scenario))
-    result = run(scenario, controller)
+    cache = _cache(cache_dir)
+    controller = build_controller(scenario, backend=cache.backend(scenario))
+    result = run(scenario, controller, anchor_generator=cache.anchor_generator(scenario))
     metrics = episode_metrics(result, spec.settings.time_limit)
     for limit in spec.also_time_limits:
         metrics[success_key(limit)] = episode_metrics(result, limit)["success"]

@@ -33,7 +33,7 @@ def _first_error(stderr: str) -> str:
     return lines[0][:300] if lines else "no message"
 
 
-def _run(cmd: list[str], folder: Path, what: str) -> None:
+def run_compiler(cmd: list[str], folder: Path, what: str) -> None:
     try:
         proc = subprocess.run(cmd, cwd=folder, capture_output=True, text=True, timeout=600)
     except subprocess.TimeoutExpired:
@@ -55,14 +55,14 @@ def build(gen: Generated, driver: bool = False) -> Path:
     tmp = gen.folder / (gen.library.name + ".tmp")
     cmd = gen.library_command(cc)
     cmd[cmd.index("-o") + 1] = tmp.name
-    _run(cmd, gen.folder, "generated MPC step")
+    run_compiler(cmd, gen.folder, "generated MPC step")
     # the format of sha256sum, so `sha256sum -c` checks it too
     checksum_path(gen.library).write_text(f"{file_checksum(tmp)}  {gen.library.name}\n")
     os.replace(tmp, gen.library)  # a half-written library is never left under the real name
     if driver:
-        _run(gen.driver_command(cc), gen.folder, "real-time driver")
+        run_compiler(gen.driver_command(cc), gen.folder, "real-time driver")
         if gen.has_step:
-            _run(gen.step_driver_command(cc), gen.folder, "replay driver of the whole step")
+            run_compiler(gen.step_driver_command(cc), gen.folder, "replay driver of the whole step")
     return gen.library
 
 

@@ -12,8 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..anchor.algorithm import AnchorParams
+from ..anchor.algorithm import AnchorParams, AnchorResult, modify_trajectory
 from ..anchor.loop import AnchorLoop
+from ..codegen import BuildError, LoadError
+from ..codegen.anchor import compiled_anchor_generator
 from ..control.backends import MpcBackend, make_backend, stderr_line
 from ..control.c_step import CController, c_step_or_python
 from ..control.controller import Controller
@@ -90,18 +92,40 @@ def follower(scenario: Scenario, waypoints=None) -> Follower:
                     scenario.controller.tau)
 
 
-def anchor_loop(scenario: Scenario, path: TimedPath, steps: int) -> AnchorLoop | None:
+AnchorGenerator = Callable[..., AnchorResult]
+"""Algorithm 2 with the signature of :func:`~mpc_casadi.anchor.modify_trajectory`."""
+
+
+def anchor_generator(scenario: Scenario, cache_dir: Path | None = None,
+                     notify: Callable[[str], None] = stderr_line) -> AnchorGenerator:
+    """Algorithm 2 in Python, or compiled with ``controller.step: c`` (built once into
+    ``cache_dir``; if it cannot be, one line why and the Python one)."""
+    if scenario.controller.step != "c":
+        return modify_trajectory
+    try:
+        return compiled_anchor_generator(cache_dir, notify)
+    except (BuildError, LoadError) as err:
+        notify(f"compiled anchor-point generator unavailable: {err}; running the Python one")
+        return modify_trajectory
+
+
+def anchor_loop(scenario: Scenario, path: TimedPath, steps: int,
+                generate: AnchorGenerator | None = None) -> AnchorLoop | None:
     """The anchor-point generator of ``avoidance.anchor_points``, else None; it starts on
-    the whole reference (Assumption 1: T_ref reaches the final position), then its end."""
+    the whole reference (Assumption 1: T_ref reaches the final position), then its end.
+    ``generate``: Algorithm 2's implementation (default: :func:`anchor_generator`'s)."""
     if not scenario.avoidance.anchor_points:
         return None
+    if generate is None:
+        generate = anchor_generator(scenario)
     rob, c = scenario.robot, scenario.controller
     params = AnchorParams(tau=c.tau, speed=scenario.reference.speed, robot_radius=rob.radius,
                           safety_distance=scenario.avoidance.safety_distance,
                           point_offset=rob.epsilon)
     count = max(steps, int(np.ceil(path.duration / c.tau))) + c.horizon + 1
     samples = path.at(c.tau * np.arange(count))
-    return AnchorLoop(params, c.horizon, np.asarray(samples, float), len(scenario.obstacles))
+    return AnchorLoop(params, c.horizon, np.asarray(samples, float), len(scenario.obstacles),
+                      generate)
 
 
 def build_controller(scenario: Scenario, backend: MpcBackend | None = None,

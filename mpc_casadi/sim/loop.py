@@ -135,9 +135,11 @@ class RunResult:
 
 def run(scenario: Scenario, controller: Controller | None = None,
         progress: Callable[[int, int], None] | None = None,
-        faults: Sequence[Fault] | None = None) -> RunResult:
+        faults: Sequence[Fault] | None = None,
+        anchor_generator: adapters.AnchorGenerator | None = None) -> RunResult:
     """Simulate the closed loop for ``scenario.duration`` seconds or until the goal;
-    ``faults`` (default: the scenario's) are injected as :mod:`.faults` says."""
+    ``faults`` (default: the scenario's) are injected as :mod:`.faults` says;
+    ``anchor_generator``: Algorithm 2's implementation (default: the scenario's)."""
     ctrl = controller if controller is not None else adapters.build_controller(scenario)
     injected = Faults(adapters.faults(scenario) if faults is None else faults)
     if injected:  # the solver faults act through the backend; the caller's is not changed
@@ -151,7 +153,8 @@ def run(scenario: Scenario, controller: Controller | None = None,
     log = RunLog()
     state: ControllerState = ctrl.initial_state()
     goal_index, time_to_goal, error = 0, None, None
-    anchor = adapters.anchor_loop(scenario, path, steps) if not goal_mode else None
+    anchor = (adapters.anchor_loop(scenario, path, steps, anchor_generator)
+              if not goal_mode else None)
     perception = adapters.perception_params(scenario)  # None: ground truth
     tracker = TrackerState.empty()  # run state of the laser's tracker
     snapshots: dict = {}
