@@ -22,14 +22,23 @@ LOG_SAMPLES = 300
 
 
 def _padded_trajectory(traj: np.ndarray, length: int) -> np.ndarray:
-    idx = np.minimum(np.arange(length), len(traj) - 1)
-    return traj[idx]
+    """The first ``length`` samples, padded with the last one."""
+    if len(traj) >= length:
+        return traj[:length].copy()
+    return np.concatenate([traj, np.repeat(traj[-1:], length - len(traj), axis=0)])
 
 
-def _padded_points(points: np.ndarray, length: int) -> np.ndarray:
-    out = np.full((length, 2), np.nan)
-    out[: min(len(points), length)] = points[:length]
-    return out
+#: The points of each avoidance kept in the record, ``length`` slots each.
+POINTS = ("reference_point", "anchor_point", "start_point", "finish_point", "merging_point")
+
+
+def _padded_points(res: AnchorResult, length: int) -> dict[str, np.ndarray]:
+    """Each of :data:`POINTS` of the avoidances (length, 2), NaN in unused slots."""
+    out = np.full((len(POINTS), length, 2), np.nan)
+    for i, a in enumerate(res.avoidances[:length]):  # a few: a loop beats stacking arrays
+        for k, name in enumerate(POINTS):
+            out[k, i] = getattr(a, name)
+    return dict(zip(POINTS, out, strict=True))
 
 
 @dataclass(frozen=True)
@@ -70,11 +79,7 @@ class AnchorLoop:
             "t_new": _padded_trajectory(res.t_new, LOG_SAMPLES),
             "t_ref": _padded_trajectory(res.t_ref, LOG_SAMPLES),
             "obstacle": obstacle,
-            "reference_point": _padded_points(res.points("reference_point"), m),
-            "anchor_point": _padded_points(res.points("anchor_point"), m),
-            "start_point": _padded_points(res.points("start_point"), m),
-            "finish_point": _padded_points(res.points("finish_point"), m),
-            "merging_point": _padded_points(res.points("merging_point"), m),
+            **_padded_points(res, m),
             "merging_target": np.asarray(star, float),
             "time": np.float64(elapsed),
         }

@@ -128,21 +128,22 @@ class CAnchorGenerator:
         self.library = Path(library)
         self._modify = self._lib.anchor_modify
         self._modify.restype = _I
-        self._modify.argtypes = [ctypes.POINTER(ParamsC), _P, _I, _P, _P, _I, _P, _I,
-                                 ctypes.c_void_p, ctypes.c_size_t, ctypes.POINTER(OutputC)]
+        v = ctypes.c_void_p  # addresses as ints: cheaper than pointer objects per call
+        self._modify.argtypes = [v, v, _I, v, v, _I, v, _I, v, ctypes.c_size_t, v]
         self._bytes = self._lib.anchor_work_bytes
         self._bytes.restype = ctypes.c_size_t
         self._params: tuple[AnchorParams, ParamsC] | None = None
         self._robot = np.zeros(2)
         self._out = OutputC()
+        self._out_address = ctypes.addressof(self._out)
         self._t_new = self._t_ref = self._work = np.zeros(0)
         self._avoidances = (AvoidanceC * 1)()
 
-    def _params_c(self, params: AnchorParams) -> ParamsC:
+    def _params_c(self, params: AnchorParams) -> int:
         if self._params is None or self._params[0] is not params:
             c = ParamsC(**{name: getattr(params, name) for name, _ in ParamsC._fields_})
             self._params = (params, c)
-        return self._params[1]
+        return ctypes.addressof(self._params[1])
 
     def _reserve(self, t_new: int, t_ref: int, n_obs: int, max_avoidances: int) -> None:
         out = self._out
@@ -171,10 +172,10 @@ class CAnchorGenerator:
         wanted = (2 * m + 64, 2 * m + 64)
         while True:
             self._reserve(*wanted, n_obs, params.max_avoidances)
-            flag = self._modify(self._params_c(params), t_ref.ctypes.data_as(_P), m,
-                                self._robot.ctypes.data_as(_P), obs.ctypes.data_as(_P), n_obs,
-                                seg.ctypes.data_as(_P), len(seg), self._work.ctypes.data,
-                                self._work.nbytes, ctypes.byref(out))
+            flag = self._modify(self._params_c(params), t_ref.ctypes.data, m,
+                                self._robot.ctypes.data, obs.ctypes.data, n_obs,
+                                seg.ctypes.data, len(seg), self._work.ctypes.data,
+                                self._work.nbytes, self._out_address)
             if flag == 0:
                 return self._result()
             if flag == ERR_T_NEW:

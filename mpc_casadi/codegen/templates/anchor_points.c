@@ -34,6 +34,7 @@ typedef struct {
   frame_row *frame;
   double *obs; /* effective obstacles, n x 5 */
   int *origin;
+  int *moving; /* legs of T_ref of non-zero length */
   int *done;
   ref_point *refs;
   int n_refs, max_refs, capacity;
@@ -46,7 +47,7 @@ static int max_refs(int n_obs) { return 4 * (n_obs + 2); }
 size_t anchor_work_bytes(int n_obs, int capacity) {
   if (n_obs < 0) n_obs = 0;
   return align8(sizeof(frame_row) * (size_t)n_obs) + align8(sizeof(double) * 5u * (size_t)n_obs)
-         + align8(sizeof(int) * (size_t)capacity) + align8(sizeof(int) * (size_t)n_obs)
+         + 2 * align8(sizeof(int) * (size_t)capacity) + align8(sizeof(int) * (size_t)n_obs)
          + align8(sizeof(ref_point) * (size_t)max_refs(n_obs));
 }
 
@@ -57,6 +58,8 @@ static void carve(work_t *w, void *mem, int n_obs, int capacity) {
   w->obs = (double *)p;
   p += align8(sizeof(double) * 5u * (size_t)n_obs);
   w->origin = (int *)p;
+  p += align8(sizeof(int) * (size_t)capacity);
+  w->moving = (int *)p;
   p += align8(sizeof(int) * (size_t)capacity);
   w->done = (int *)p;
   p += align8(sizeof(int) * (size_t)n_obs);
@@ -90,15 +93,14 @@ static double py_mod(double x, double w) { /* Python's float % */
 /* effective.py ------------------------------------------------------------------- */
 
 /* Unit direction of the reference at its leg start nearest (px, py); the fallback where
- * it does not move. */
-static void reference_direction(const double *t_ref, int m, double px, double py,
-                                double fx, double fy, double *ax, double *ay) {
+ * it does not move. moving[i]: leg i has a non-zero length. */
+static void reference_direction(const double *t_ref, int m, const int *moving, double px,
+                                double py, double fx, double fy, double *ax, double *ay) {
   int best = -1;
   double best_d2 = 0.0, best_d = 0.0;
   *ax = fx, *ay = fy;
   for (int i = 0; i + 1 < m; i++) {
-    double lx = t_ref[2 * i + 2] - t_ref[2 * i], ly = t_ref[2 * i + 3] - t_ref[2 * i + 1];
-    if (!(hypot(lx, ly) > 1e-9)) continue;
+    if (!moving[i]) continue;
     double dx = t_ref[2 * i] - px, dy = t_ref[2 * i + 1] - py;
     double d2 = dx * dx + dy * dy;
     /* argmin of the norms, first on ties: the root only where it may change the answer */
@@ -115,9 +117,11 @@ static void reference_direction(const double *t_ref, int m, double px, double py
 /* effective_obstacles, then leave_to_mpc, into w->obs; non-finite rows stay NaN. */
 static void effective_obstacles(const anchor_params *p, const double *t_ref, int m,
                                 const double robot[2], const double *obstacles, int n,
-                                double extra_radius, double *obs) {
+                                double extra_radius, double *obs, int *moving) {
   const double *goal = t_ref + 2 * (m - 1);
   memcpy(obs, obstacles, sizeof(double) * 5u * (size_t)n);
+  for (int i = 0; i + 1 < m; i++)
+    moving[i] = hypot(t_ref[2 * i + 2] - t_ref[2 * i], t_ref[2 * i + 3] - t_ref[2 * i + 1]) > 1e-9;
   for (int j = 0; j < n; j++) {
     double *o = obs + 5 * j;
     if (!finite_row(o, 5)) continue;
@@ -129,7 +133,7 @@ static void effective_obstacles(const anchor_params *p, const double *t_ref, int
       fx = -tx / nrm, fy = -ty / nrm;
     }
     double ax, ay;
-    reference_direction(t_ref, m, o[0], o[1], fx, fy, &ax, &ay);
+    reference_direction(t_ref, m, moving, o[0], o[1], fx, fy, &ax, &ay);
     double v_along = o[2] * ax + o[3] * ay;
     double v_across = hypot(o[2] - v_along * ax, o[3] - v_along * ay);
     if (v_across < p->crossing_speed && v_along > -p->crossing_speed) {
@@ -461,7 +465,7 @@ int anchor_modify(const anchor_params *p, const double *t_ref, int m, const doub
   carve(&w, work, n_obs, out->t_new_capacity);
   const double extra_radius = p->robot_radius + p->safety_distance + p->point_offset;
   const double spacing = p->speed * p->tau;
-  effective_obstacles(p, t_ref, m, robot, obstacles, n_obs, extra_radius, w.obs);
+  effective_obstacles(p, t_ref, m, robot, obstacles, n_obs, extra_radius, w.obs, w.moving);
   frame_of(w.obs, n_obs, extra_radius, w.frame);
 
   memcpy(out->t_new, t_ref, sizeof(double) * 2u * (size_t)m);
