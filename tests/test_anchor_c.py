@@ -123,3 +123,36 @@ def test_closed_loop_runs_are_the_same_with_the_compiled_generator(generator, na
         if key.endswith("time"):
             continue
         np.testing.assert_allclose(c.log[key], value, rtol=0, atol=1e-9, err_msg=key)
+
+
+def test_the_documented_c_program_builds_from_the_generated_folder_and_agrees(tmp_path):
+    """docs/anchor_points.md's robot program, compiled with its own command in the folder
+    `mpc-casadi codegen` writes, prints the Python generator's answer."""
+    import re
+    import subprocess
+    from pathlib import Path
+
+    from mpc_casadi.codegen import generate
+    from mpc_casadi.problem.structure import MpcStructure
+
+    doc = (Path(__file__).parents[1] / "docs" / "anchor_points.md").read_text()
+    program = re.search(r"```c\n(.*?)```", doc, re.S).group(1)
+    command = re.search(r"`(cc -O2 -ffp-contract=off robot_anchor\.c [^`]*)`", doc).group(1)
+    assert len(program.splitlines()) <= 40
+    folder = generate(MpcStructure(), tmp_path / "gen").folder
+    (folder / "robot_anchor.c").write_text(program)
+    subprocess.run(command.split(), cwd=folder, check=True, capture_output=True)
+    out = subprocess.run(["./robot_anchor"], cwd=folder, check=True, capture_output=True,
+                         text=True).stdout.splitlines()
+    params = AnchorParams(tau=0.2, speed=0.45, robot_radius=0.4, safety_distance=0.3,
+                          point_offset=0.2)
+    ref = np.column_stack([0.09 * np.arange(100), np.zeros(100)])
+    py = modify_trajectory(ref, [0.0, 0.0], [[2.0, -1.5, 0.0, 0.4, 0.3]],
+                           [[[0.0, 4.0], [9.0, 4.0]]], params)
+    assert out[0] == (f"stop 0 avoided {len(py.avoidances)} t_new {len(py.t_new)} "
+                      f"t_ref {len(py.t_ref)}")
+    assert len(py.avoidances) == 1 and len(py.t_new) > len(ref)  # it did bend
+    anchor = [float(v) for v in out[1].split()[1:]]
+    np.testing.assert_allclose(anchor, py.avoidances[0].anchor_point, atol=1e-9)
+    window = np.array([[float(v) for v in ln.split()] for ln in out[2:]])
+    np.testing.assert_allclose(window, py.t_new[:21], atol=1e-9)

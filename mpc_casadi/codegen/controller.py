@@ -28,6 +28,9 @@ MAX_WALLS = 64
 #: The C of the step, compiled with the QP's sources.
 SOURCE = "mpc_controller.c"
 HEADER = "mpc_controller.h"
+#: The anchor-point generator's C (``codegen/anchor.py``), copied beside the step for a robot
+#: program that bends its reference too (compiled on its own, not into the library).
+ANCHOR_FILES = ("anchor_points.c", "anchor_points.h")
 #: The replay driver of the whole step (``templates/mpc_step_driver.c``): recorded raw
 #: inputs through ``mpc_controller_step``, each call timed.
 STEP_DRIVER = "mpc_step_driver"
@@ -47,9 +50,12 @@ def unsupported(structure: MpcStructure) -> str | None:
 
 
 def write_sources(structure: MpcStructure, folder: Path) -> None:
-    """``mpc_controller.c``, ``mpc_controller.h`` and ``mpc_controller_layout.h``."""
+    """``mpc_controller.c``, ``mpc_controller.h`` and ``mpc_controller_layout.h``, the
+    replay driver's C and the anchor-point generator's (:data:`ANCHOR_FILES`)."""
     n, m = structure.horizon, structure.n_slots
     (folder / SOURCE).write_text(text(SOURCE))
+    for name in ANCHOR_FILES:
+        (folder / name).write_text(text(name))
     (folder / f"{STEP_DRIVER}.c").write_text(text(f"{STEP_DRIVER}.c"))
     (folder / HEADER).write_text(render(HEADER + ".in", N=n, M=m, MAX_OBSTACLES=MAX_OBSTACLES,
                                         MAX_WALLS=MAX_WALLS))

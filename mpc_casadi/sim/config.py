@@ -160,7 +160,9 @@ class ControllerConfig:
     ``c``: the whole step in the generated C library, QP included (control/c_step.py,
     docs/codegen.md), with the same commands; it covers the compiled DAQP with linear
     velocity constraints and plain half-planes; for anything else one line says why and
-    the Python step runs."""
+    the Python step runs. With ``avoidance.anchor_points``, ``c`` runs the anchor-point
+    generator compiled too (codegen/anchor.py, docs/anchor_points.md), with the same
+    decisions."""
 
     def __post_init__(self) -> None:
         try:
