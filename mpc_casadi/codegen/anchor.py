@@ -60,6 +60,24 @@ class AvoidanceC(ctypes.Structure):
                 ("n_c", _I), ("t_c", _D), ("v_r", _D), ("kind", _I), ("ref_index", _I)]
 
 
+def _numpy_dtype(struct: type) -> np.dtype:
+    """The record dtype of a ctypes struct, offsets and padding included."""
+    names = [name for name, _ in struct._fields_]
+    formats = [_field_format(t) for _, t in struct._fields_]
+    return np.dtype({"names": names, "formats": formats,
+                     "offsets": [getattr(struct, n).offset for n in names],
+                     "itemsize": ctypes.sizeof(struct)})
+
+
+def _field_format(t: type) -> tuple | type:
+    if issubclass(t, ctypes.Array):
+        return (np.dtype(t._type_), (t._length_,))
+    return np.dtype(t)
+
+
+AVOIDANCE_DTYPE = _numpy_dtype(AvoidanceC)
+
+
 class OutputC(ctypes.Structure):
     _fields_ = [("t_new", _P), ("t_new_capacity", _I), ("t_new_len", _I), ("t_ref", _P),
                 ("t_ref_capacity", _I), ("t_ref_len", _I),
@@ -118,7 +136,8 @@ class CAnchorGenerator:
     """``modify_trajectory(t_ref, robot_position, obstacles, segments, params)`` in C.
 
     Buffers are kept between calls and grown when the C says they are too small, so a
-    step allocates only its results."""
+    step allocates only its results. Not for two threads at once (the buffers are shared).
+    """
 
     def __init__(self, library: Path):
         try:
@@ -133,11 +152,14 @@ class CAnchorGenerator:
         self._bytes = self._lib.anchor_work_bytes
         self._bytes.restype = ctypes.c_size_t
         self._params: tuple[AnchorParams, ParamsC] | None = None
-        self._robot = np.zeros(2)
         self._out = OutputC()
         self._out_address = ctypes.addressof(self._out)
-        self._t_new = self._t_ref = self._work = np.zeros(0)
+        # Inputs are copied into these (small, but for T_ref), whose addresses are kept:
+        # an array's address costs microseconds to ask for, copying them far less.
+        self._robot, self._obs, self._seg = _Buffer(2), _Buffer(5), _Buffer(4)
+        self._t_new, self._t_ref, self._work = _Buffer(2), _Buffer(2), _Buffer(1)
         self._avoidances = (AvoidanceC * 1)()
+        self._av = np.frombuffer(self._avoidances, AVOIDANCE_DTYPE)
 
     def _params_c(self, params: AnchorParams) -> int:
         if self._params is None or self._params[0] is not params:
@@ -147,35 +169,34 @@ class CAnchorGenerator:
 
     def _reserve(self, t_new: int, t_ref: int, n_obs: int, max_avoidances: int) -> None:
         out = self._out
-        if t_new > out.t_new_capacity:
-            self._t_new = np.empty((max(t_new, 2 * out.t_new_capacity), 2))
-            out.t_new, out.t_new_capacity = self._t_new.ctypes.data_as(_P), len(self._t_new)
-        if t_ref > out.t_ref_capacity:
-            self._t_ref = np.empty((max(t_ref, 2 * out.t_ref_capacity), 2))
-            out.t_ref, out.t_ref_capacity = self._t_ref.ctypes.data_as(_P), len(self._t_ref)
+        if self._t_new.reserve(t_new):
+            out.t_new = ctypes.cast(self._t_new.address, _P)
+            out.t_new_capacity = len(self._t_new.array)
+        if self._t_ref.reserve(t_ref):
+            out.t_ref = ctypes.cast(self._t_ref.address, _P)
+            out.t_ref_capacity = len(self._t_ref.array)
         if len(self._avoidances) < max_avoidances:
             self._avoidances = (AvoidanceC * max_avoidances)()
+            self._av = np.frombuffer(self._avoidances, AVOIDANCE_DTYPE)
             out.avoidances = self._avoidances
-        need = self._bytes(n_obs, out.t_new_capacity)
-        if self._work.nbytes < need:
-            self._work = np.empty(need // 8 + 1)
+        self._work.reserve(self._bytes(n_obs, out.t_new_capacity) // 8 + 1)
 
     def __call__(self, t_ref, robot_position, obstacles, segments,
                  params: AnchorParams) -> AnchorResult:
         t_ref, robot, obstacles, segments = validated_inputs(t_ref, robot_position, obstacles,
                                                              segments)
         t_ref = np.ascontiguousarray(t_ref)
-        obs = np.ascontiguousarray(obstacles)
-        seg = np.ascontiguousarray(segments)
-        self._robot[:] = robot
-        m, n_obs, out = len(t_ref), len(obs), self._out
+        m, n_obs, n_seg, out = len(t_ref), len(obstacles), len(segments), self._out
+        robot_at = self._robot.put(robot.reshape(1, 2))
+        obs_at = self._obs.put(obstacles)
+        seg_at = self._seg.put(segments.reshape(-1, 4))
+        t_ref_at = t_ref.__array_interface__["data"][0]
         wanted = (2 * m + 64, 2 * m + 64)
         while True:
             self._reserve(*wanted, n_obs, params.max_avoidances)
-            flag = self._modify(self._params_c(params), t_ref.ctypes.data, m,
-                                self._robot.ctypes.data, obs.ctypes.data, n_obs,
-                                seg.ctypes.data, len(seg), self._work.ctypes.data,
-                                self._work.nbytes, self._out_address)
+            flag = self._modify(self._params_c(params), t_ref_at, m, robot_at, obs_at, n_obs,
+                                seg_at, n_seg, self._work.address, self._work.array.nbytes,
+                                self._out_address)
             if flag == 0:
                 return self._result()
             if flag == ERR_T_NEW:
@@ -187,18 +208,53 @@ class CAnchorGenerator:
 
     def _result(self) -> AnchorResult:
         out = self._out
-        avoidances = tuple(_avoidance(self._avoidances[i]) for i in range(out.n_avoidances))
+        avoidances = _avoidances(self._av[: out.n_avoidances])
         star = np.array(out.merging_point[:]) if out.has_merging_point else None
-        return AnchorResult(self._t_new[: out.t_new_len].copy(),
-                            self._t_ref[: out.t_ref_len].copy(), avoidances, star,
+        return AnchorResult(self._t_new.array[: out.t_new_len].copy(),
+                            self._t_ref.array[: out.t_ref_len].copy(), avoidances, star,
                             STOPS[out.stop], (out.rejected,) if out.rejected >= 0 else ())
 
 
-def _avoidance(a: AvoidanceC) -> Avoidance:
-    return Avoidance(
-        obstacle=a.obstacle, reference_point=np.array(a.reference_point[:]),
-        anchor_point=np.array(a.anchor_point[:]), start_point=np.array(a.start_point[:]),
-        finish_point=np.array(a.finish_point[:]), merging_point=np.array(a.merging_point[:]),
-        corners=np.array(a.corners[: 2 * a.n_corners]).reshape(-1, 2), k_c=a.k_c, n_c=a.n_c,
-        t_c=a.t_c, v_r=a.v_r, kind=KINDS[a.kind],
-        ref_index=a.ref_index if a.ref_index >= 0 else None)
+class _Buffer:
+    """Rows of ``width`` doubles kept between calls, and their address."""
+
+    def __init__(self, width: int):
+        self.array = np.zeros((0, width))
+        self.address = 0
+
+    def reserve(self, rows: int) -> bool:
+        """Room for ``rows`` (at least doubled when grown); True when it moved."""
+        if rows <= len(self.array):
+            return False
+        self.array = np.zeros((max(rows, 2 * len(self.array)), self.array.shape[1]))
+        self.address = self.array.__array_interface__["data"][0]
+        return True
+
+    def put(self, rows: np.ndarray) -> int:
+        """Copy ``rows`` in; their address."""
+        self.reserve(max(len(rows), 1))
+        self.array[: len(rows)] = rows
+        return self.address
+
+
+_POINTS = ("reference_point", "anchor_point", "start_point", "finish_point", "merging_point")
+
+
+def _avoidances(rows: np.ndarray) -> tuple[Avoidance, ...]:
+    """The ``anchor_avoidance`` records of the structured view of the C's array, copied
+    out column by column (fewer calls than record by record)."""
+    if len(rows) == 0:
+        return ()
+    points = [rows[name].copy() for name in _POINTS]
+    corners = rows["corners"].reshape(len(rows), -1, 2).copy()
+    ints = zip(*(rows[name].tolist() for name in ("obstacle", "n_corners", "k_c", "n_c",
+                                                    "kind", "ref_index")), strict=True)
+    floats = zip(rows["t_c"].tolist(), rows["v_r"].tolist(), strict=True)
+    return tuple(
+        Avoidance(obstacle=j, reference_point=points[0][i], anchor_point=points[1][i],
+                  start_point=points[2][i], finish_point=points[3][i],
+                  merging_point=points[4][i], corners=corners[i, :n_corners], k_c=k_c,
+                  n_c=n_c, t_c=t_c, v_r=v_r, kind=KINDS[kind],
+                  ref_index=ref if ref >= 0 else None)
+        for i, ((j, n_corners, k_c, n_c, kind, ref), (t_c, v_r)) in enumerate(
+            zip(ints, floats, strict=True)))
