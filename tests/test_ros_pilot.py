@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from mpc_casadi.base.model import point_position, rk4_unicycle
+from mpc_casadi.codegen.anchor import CAnchorGenerator
 from mpc_casadi.control.c_step import CController
 from mpc_casadi.control.controller import Outcome
 from mpc_casadi.perception import laser
@@ -80,22 +81,37 @@ def test_a_scan_in_the_sensors_order_placed_at_the_pose_is_the_simulators(theta)
     assert np.array_equal(again.ranges, world.ranges) and np.isfinite(world.ranges).any()
 
 
-def test_the_node_runs_the_c_step_when_asked_and_commands_what_the_python_step_does():
+def _drive(step: str, anchor_points: bool) -> tuple[Pilot, np.ndarray]:
+    """60 ticks along a plan between walls, a person crossing it northwards at 0.5 m/s."""
     segments = np.array([[[-1.0, 0.9], [4.0, 0.9]], [[1.5, -0.5], [1.5, -0.2]]])
+    pilot = _pilot(**{"controller.horizon": 10, "controller.step": step,
+                      "avoidance.anchor_points": anchor_points, "people_topic": "people"})
+    tau, pose, u = pilot.ctrl.settings.tau, np.array([-0.2, 0.0, 0.0]), []
+    pilot.plan("odom", np.array([[0.0, 0.0], [3.0, 0.0]]))
+    for k in range(60):
+        t = k * tau
+        pilot.odometry(t, "odom", pose)
+        world = laser.scan(SPEC, pose, segments, np.zeros((0, 3)), None)
+        pilot.scan(t, SPEC, laser.sensor_ranges(SPEC, pose[2], world))
+        pilot.people(t, "odom", np.array([[2.0, -2.0 + 0.5 * t, 0.0, 0.5, 0.3]]), np.array([7]))
+        tick = pilot.tick(t)
+        u.append((*tick.out.u, int(tick.outcome)))
+        pose = rk4_unicycle(pose, tick.v, tick.omega, tau, 10)
+    return pilot, np.array(u)
+
+
+def test_the_node_runs_the_c_step_when_asked_and_commands_what_the_python_step_does():
+    """With anchor points the C step brings the compiled generator, built once per node."""
     runs = {}
-    for step in ("python", "c"):
-        pilot = _pilot(**{"controller.horizon": 10, "controller.step": step})
-        assert isinstance(pilot.ctrl, CController) == (step == "c")
-        tau, pose, u = pilot.ctrl.settings.tau, np.array([-0.2, 0.0, 0.0]), []
-        pilot.plan("odom", np.array([[0.0, 0.0], [3.0, 0.0]]))
-        for k in range(60):
-            t = k * tau
-            pilot.odometry(t, "odom", pose)
-            world = laser.scan(SPEC, pose, segments, np.zeros((0, 3)), None)
-            pilot.scan(t, SPEC, laser.sensor_ranges(SPEC, pose[2], world))
-            tick = pilot.tick(t)
-            u.append((*tick.out.u, int(tick.outcome)))
-            pose = rk4_unicycle(pose, tick.v, tick.omega, tau, 10)
-        runs[step] = np.array(u)
-    np.testing.assert_allclose(runs["c"], runs["python"], rtol=0, atol=1e-9)
-    assert np.max(np.abs(runs["c"][:, :2])) > 0.1  # it moved
+    for anchor_points in (False, True):
+        for step in ("python", "c"):
+            pilot, runs[step, anchor_points] = _drive(step, anchor_points)
+            assert isinstance(pilot.ctrl, CController) == (step == "c")
+            assert (pilot.anchor_generator is None) == (not anchor_points)
+            if anchor_points:
+                assert isinstance(pilot.anchor_generator, CAnchorGenerator) == (step == "c")
+        np.testing.assert_allclose(runs["c", anchor_points], runs["python", anchor_points],
+                                   rtol=0, atol=1e-9)
+    assert np.max(np.abs(runs["c", False][:, :2])) > 0.1  # it moved
+    # the generator did bend the reference
+    assert np.max(np.abs(runs["c", True] - runs["c", False])) > 0.1

@@ -127,6 +127,9 @@ class Pilot:
         self.ctrl = controller
         self.state = controller.initial_state()
         self.perception = adapters.perception_params(self.scenario)
+        # built once, not per plan (compiled with controller.step: c)
+        self.anchor_generator = (adapters.anchor_generator(self.scenario)
+                                 if self.scenario.avoidance.anchor_points else None)
         self.tracker = TrackerState.empty()
         self.poses = PoseHistory()
         self._odom: tuple[float, str, np.ndarray] | None = None
@@ -161,7 +164,7 @@ class Pilot:
             self._plan = None
             return
         follower = adapters.follower(self.scenario, waypoints)
-        anchor = (adapters.anchor_loop(self.scenario, follower.path, 0)
+        anchor = (adapters.anchor_loop(self.scenario, follower.path, 0, self.anchor_generator)
                   if not follower.goals_mode else None)
         self._plan = _Plan(frame, follower, anchor)
 
