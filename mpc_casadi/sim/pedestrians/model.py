@@ -8,6 +8,7 @@ return the states ``(n, 5) [x, y, vx, vy, r]`` the simulator logs and senses
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Protocol
@@ -53,15 +54,19 @@ class Walkers:
                        self.goal[index], self.speed[index], self.stop_at[index],
                        self.stop_for[index], self.group[index], self.walls, self.robot_radius)
 
-    def standing(self, t: float) -> np.ndarray:
-        """(n,) who stands at time t: stopped by the schedule, or with nowhere to go."""
-        stopped = (self.stop_at <= t) & (t < self.stop_at + self.stop_for)
-        return stopped | self._idle
+    def standing(self, t: float) -> list[bool]:
+        """Who stands at time t: stopped by the schedule, or with nowhere to go (one bool
+        per pedestrian)."""
+        return [idle or stop <= t < restart for stop, restart, idle in self._schedule]
 
-    @cached_property  # asked every substep; the walkers do not change
-    def _idle(self) -> np.ndarray:
-        """(n,) who has nowhere to go: no goal and no velocity."""
-        return np.isnan(self.goal[:, 0]) & ~np.any(self.velocity, axis=1)
+    @cached_property
+    def _schedule(self) -> list[tuple[float, float, bool]]:
+        """(stop_at, restart, idle) per pedestrian (idle: no goal and no velocity), in
+        Python floats: asked every substep, where NumPy's call overhead on a handful of
+        rows would be most of the cost."""
+        idle = np.isnan(self.goal[:, 0]) & ~np.any(self.velocity, axis=1)
+        return list(zip(self.stop_at.tolist(), (self.stop_at + self.stop_for).tolist(),
+                        idle.tolist(), strict=True))
 
     @cached_property
     def group_speed(self) -> np.ndarray:
@@ -71,6 +76,13 @@ class Walkers:
         for members in self.groups():
             speed[members] = speed[members].min()
         return speed
+
+    @cached_property
+    def _aims(self) -> list[tuple[float, float, float, float, float]]:
+        """(goal x, goal y, group speed, vx, vy) per pedestrian, Python floats, for
+        :func:`preferred_velocity`."""
+        return list(zip(*self.goal.T.tolist(), self.group_speed.tolist(),
+                        *self.velocity.T.tolist(), strict=True))
 
     def groups(self) -> list[list[int]]:
         """Indices of each group of two or more, in group-number order."""
@@ -97,20 +109,25 @@ def substeps(dt: float, max_step: float) -> int:
     return max(1, int(np.ceil(dt / max_step - 1e-9)))
 
 
-def preferred_velocity(walkers: Walkers, position: np.ndarray, t: float,
-                       dt: float, standing: np.ndarray | None = None) -> np.ndarray:
-    """(n, 2) where each wants to walk now: towards its goal at its speed (no farther
-    than the goal within ``dt``; a group at its slowest member's speed), else its
-    ``velocity``; zero while standing (``standing``: ``walkers.standing(t)``, if the caller
-    has it already)."""
-    speed = walkers.group_speed
-    to_goal = walkers.goal - position
-    dist = np.linalg.norm(to_goal, axis=1)
-    has_goal = ~np.isnan(dist)
-    out = walkers.velocity.astype(float).copy()
-    moving = has_goal & (dist > 1e-9)
-    scale = np.minimum(speed[moving], dist[moving] / dt) / dist[moving]
-    out[has_goal] = 0.0
-    out[moving] = to_goal[moving] * scale[:, None]
-    out[walkers.standing(t) if standing is None else standing] = 0.0
+def preferred_velocity(walkers: Walkers, position: list[tuple[float, float]], t: float,
+                       dt: float, standing: list[bool] | None = None
+                       ) -> list[tuple[float, float]]:
+    """Where each wants to walk now (vx, vy), each at ``position`` (x, y): towards its goal
+    at its speed (no farther than the goal within ``dt``; a group at its slowest member's
+    speed), else its ``velocity``; zero while standing (``standing``:
+    ``walkers.standing(t)``, if the caller has it already). In Python floats, the same
+    arithmetic as on arrays (a handful of pedestrians, twice a step)."""
+    standing = walkers.standing(t) if standing is None else standing
+    out = []
+    for (x, y), (gx, gy, speed, vx, vy), stands in zip(position, walkers._aims, standing,
+                                                        strict=True):
+        dx, dy = gx - x, gy - y
+        dist = math.sqrt(dx * dx + dy * dy)  # as np.linalg.norm(axis=1) sums and roots
+        if stands or dist <= 1e-9:  # standing, or at the goal
+            out.append((0.0, 0.0))
+        elif math.isnan(dist):  # no goal
+            out.append((vx, vy))
+        else:
+            scale = min(speed, dist / dt) / dist
+            out.append((dx * scale, dy * scale))
     return out

@@ -32,6 +32,7 @@ class Orca:
         self.settings, self.robot_visible, self.max_step = settings, robot_visible, max_step
         self.walkers: Walkers | None = None
         self.sim = None
+        self._position: list[tuple[float, float]] = []
         self.t = 0.0
         self.k = 0
 
@@ -43,13 +44,14 @@ class Orca:
                                              s.max_speed)
         self.walkers, self.k, self.t = walkers, 0, 0.0
         walking = np.linalg.norm(walkers.velocity, axis=1)
-        self._top = np.maximum(np.maximum(s.max_speed, walkers.speed), walking)
+        self._top = np.maximum(np.maximum(s.max_speed, walkers.speed), walking).tolist()
+        self._radius = walkers.radius.tolist()
         for i in range(len(walkers)):
             self.sim.addAgent(tuple(walkers.position[i]), s.neighbor_dist, s.max_neighbors,
-                              s.time_horizon, s.time_horizon_obst, float(walkers.radius[i]),
-                              float(self._top[i]), tuple(walkers.velocity[i]))
+                              s.time_horizon, s.time_horizon_obst, self._radius[i],
+                              self._top[i], tuple(walkers.velocity[i]))
         # every agent starts at its top speed; step() changes it only when one stops or goes
-        self._standing = np.zeros(len(walkers), dtype=bool)
+        self._standing = [False] * len(walkers)
         if self.robot_visible:
             self._robot = self.sim.addAgent(
                 (1e6, 1e6), s.neighbor_dist, s.max_neighbors, s.time_horizon,
@@ -64,32 +66,35 @@ class Orca:
         n = substeps(dt, self.max_step)
         h = dt / n
         self.sim.setTimeStep(h)
-        w = self.walkers
+        w, sim = self.walkers, self.sim
+        x, y, vx, vy = robot[:4].tolist()
+        position = self._position  # where the last step (or the reset) left them
         for j in range(n):
             t = self.k * dt + j * h
             standing = w.standing(t)
-            position = self._positions()
-            wanted = preferred_velocity(w, position, t, h, standing).tolist()
-            for i in np.flatnonzero(standing != self._standing).tolist():
-                self.sim.setAgentMaxSpeed(i, 0.0 if standing[i] else float(self._top[i]))
+            if j:
+                position = self._positions()
+            wanted = preferred_velocity(w, position, t, h, standing)
+            for i, (now, before) in enumerate(zip(standing, self._standing, strict=True)):
+                if now != before:
+                    sim.setAgentMaxSpeed(i, 0.0 if now else self._top[i])
             self._standing = standing
-            for i in range(len(w)):
-                self.sim.setAgentPrefVelocity(i, tuple(wanted[i]))
+            for i, velocity in enumerate(wanted):
+                sim.setAgentPrefVelocity(i, velocity)
             if self.robot_visible:  # where the robot is now, and how it moves
-                at = robot[:2] + robot[2:4] * (j * h)
-                self.sim.setAgentPosition(self._robot, tuple(at))
-                self.sim.setAgentVelocity(self._robot, tuple(robot[2:4]))
-                self.sim.setAgentPrefVelocity(self._robot, tuple(robot[2:4]))
-            self.sim.doStep()
+                sim.setAgentPosition(self._robot, (x + vx * (j * h), y + vy * (j * h)))
+                sim.setAgentVelocity(self._robot, (vx, vy))
+                sim.setAgentPrefVelocity(self._robot, (vx, vy))
+            sim.doStep()
         self.k += 1
         return self._states()
 
-    def _positions(self) -> np.ndarray:
-        return np.array([self.sim.getAgentPosition(i) for i in range(len(self.walkers))],
-                        dtype=float).reshape(-1, 2)
+    def _positions(self) -> list[tuple[float, float]]:
+        return [self.sim.getAgentPosition(i) for i in range(len(self.walkers))]
 
     def _states(self) -> np.ndarray:
-        n = len(self.walkers)
-        velocity = np.array([self.sim.getAgentVelocity(i) for i in range(n)],
-                            dtype=float).reshape(-1, 2)
-        return np.column_stack([self._positions(), velocity, self.walkers.radius])
+        """The states (n, 5); keeps the positions for the next step's first substep."""
+        self._position = self._positions()
+        rows = [(*p, *self.sim.getAgentVelocity(i), r)
+                for i, (p, r) in enumerate(zip(self._position, self._radius, strict=True))]
+        return np.array(rows, dtype=float).reshape(-1, 5)

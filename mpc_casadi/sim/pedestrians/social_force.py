@@ -107,7 +107,7 @@ class SocialForce:
     def _goals(self, position: np.ndarray, t: float) -> np.ndarray:
         w = self.walkers
         goal = np.where(np.isnan(w.goal), position + w.velocity * _AHEAD, w.goal)
-        return np.where(w.standing(t)[:, None], position, goal)
+        return np.where(np.array(w.standing(t), dtype=bool)[:, None], position, goal)
 
     def _forget(self) -> None:
         """pysocialforce keeps every state it had: keep memory bounded on long runs."""
