@@ -52,8 +52,11 @@ class World:
 
     def visible(self) -> np.ndarray:
         """(n,) the pedestrians within ``sensor.range`` of the robot's centre."""
-        d = np.linalg.norm(self.obstacles[:, :2] - self.pose[:2], axis=1)
-        return d <= self.scenario.sensor.range
+        x, y = self.pose[:2].tolist()
+        reach = self.scenario.sensor.range
+        # np.linalg.norm(axis=1)'s sqrt(dx dx + dy dy), in Python floats: a handful of rows
+        return np.array([math.sqrt((ox - x) * (ox - x) + (oy - y) * (oy - y)) <= reach
+                         for ox, oy in self.obstacles[:, :2].tolist()], dtype=bool)
 
     def ground_truth(self, visible: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """What an exact sensor sees (``sensor.mode: ground_truth``): the visible
@@ -75,17 +78,19 @@ class World:
         """The wheel speeds the motors give for a command (saturated), and the unicycle's
         (v [m/s], omega [rad/s]) they make."""
         rob = self.scenario.robot
-        wheels = np.clip(commanded, *self.wheel_bounds)
-        v, omega = wheels_to_unicycle(wheels[0], wheels[1], rob.wheel_radius,
-                                      rob.wheel_distance)
-        return wheels, float(v), float(omega)
+        low, high = self.wheel_bounds
+        # np.clip's answer (NaN, and a speed equal to a bound, kept), in Python floats
+        right, left = (low if w < low else high if w > high else w
+                       for w in np.asarray(commanded, dtype=float).tolist())
+        v, omega = wheels_to_unicycle(right, left, rob.wheel_radius, rob.wheel_distance)
+        return np.array([right, left]), v, omega
 
     def advance(self, v: float, omega: float) -> None:
         """One controller period: the pedestrians walk on while the robot moves (its
         velocity over the step), and the unicycle is integrated finely."""
         tau = self.scenario.controller.tau
-        heading = (math.cos(self.pose[2]), math.sin(self.pose[2]))
-        robot = np.array([*self.pose[:2], v * heading[0], v * heading[1],
+        x, y, theta = self.pose.tolist()
+        robot = np.array([x, y, v * math.cos(theta), v * math.sin(theta),
                           self.scenario.robot.radius])
         self.obstacles = self.crowd.step(tau, robot)
         self.pose = rk4_unicycle(self.pose, v, omega, tau, self.scenario.simulation.substeps)
