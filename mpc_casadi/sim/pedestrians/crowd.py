@@ -66,6 +66,8 @@ class Crowd:
         return self._merge([model.step(dt, robot) for _, model in self.parts])
 
     def _merge(self, states: list[np.ndarray]) -> np.ndarray:
+        if len(self.parts) == 1:  # one model moves everyone, in order: its states as they are
+            return states[0]
         out = np.zeros((len(self.walkers), 5))
         for (index, _), part in zip(self.parts, states, strict=True):
             out[index] = part
