@@ -39,7 +39,7 @@ class TimedPath:
         keep = np.concatenate([[True], np.diff(arc) > 0])
         return arc[keep], self.waypoints[keep, 0].copy(), self.waypoints[keep, 1].copy()
 
-    @property
+    @cached_property  # asked every step
     def duration(self) -> float:
         """Time to travel the whole path [s]."""
         return float(self.arc_lengths[-1] / self.speed)
@@ -50,7 +50,10 @@ class TimedPath:
         if len(self.waypoints) == 1 or self.arc_lengths[-1] == 0.0:
             return np.broadcast_to(self.waypoints[0], s.shape + (2,)).copy()
         arc, x, y = self._knots
-        return np.stack([np.interp(s, arc, x), np.interp(s, arc, y)], -1)
+        out = np.empty(s.shape + (2,))  # what np.stack makes, without its checks
+        out[..., 0] = np.interp(s, arc, x)
+        out[..., 1] = np.interp(s, arc, y)
+        return out
 
     def window(self, t0: float, horizon: int, tau: float) -> np.ndarray:
         """xi_ref at t0, t0 + tau, ..., t0 + N tau: (N+1, 2)."""
@@ -86,6 +89,11 @@ class Follower:
     tau: float
     """Controller period [s]."""
 
+    @cached_property  # the same every step
+    def _offsets(self) -> np.ndarray:
+        """The window's times after t: 0, tau, ..., N tau."""
+        return self.tau * np.arange(self.horizon + 1)
+
     def follow(self, t: float, p: np.ndarray, goal_index: int
                ) -> tuple[np.ndarray, int, bool]:
         """(xi_ref (N+1, 2), the goal index, whether the end is reached) at time t [s] with
@@ -98,7 +106,7 @@ class Follower:
                 goal_index += 1
             target = goals[min(goal_index, len(goals) - 1)]
             return np.tile(target, (n + 1, 1)), goal_index, goal_index >= len(goals)
-        window = self.path.window(t, n, self.tau)
+        window = self.path.at(t + self._offsets)  # path.window(t, n, tau)
         done = t >= self.path.duration and np.linalg.norm(p - self.path.waypoints[-1]) <= (
             self.tolerance)
         return window, goal_index, bool(done)
