@@ -179,7 +179,7 @@ def run(scenario: Scenario, controller: Controller | None = None,
             injected.now = t
             seen, walls, blind = injected.sense(t, pose, seen, walls)
             measured = injected.localise(t, pose)
-            p_measured = point_position(measured, rob.epsilon)
+            p_measured = p if measured is pose else point_position(measured, rob.epsilon)
 
             window, goal_index, done = follower.follow(t, p, goal_index)
             planned = window[0].copy()  # the planner's reference now, before anchor points
