@@ -13,6 +13,9 @@ import numpy as np
 
 from ..base.geometry import point_segment_distance
 
+#: At most this many reference points are sampled ahead (:attr:`Follower._windows`, 1.6 MB).
+_MAX_SAMPLES = 100_000
+
 
 @dataclass(frozen=True)
 class TimedPath:
@@ -89,10 +92,27 @@ class Follower:
     tau: float
     """Controller period [s]."""
 
-    @cached_property  # the same every step
+    def _window(self, t: float) -> np.ndarray:
+        """``path.window(t, N, tau)``; at t = k tau (the loop's clock) a copy of row k of
+        :attr:`_windows`, which holds the same numbers."""
+        k = round(t / self.tau)
+        if k * self.tau == t and 0 <= k < len(self._windows):
+            return self._windows[k].copy()
+        return self.path.at(t + self._offsets)
+
+    @cached_property
     def _offsets(self) -> np.ndarray:
         """The window's times after t: 0, tau, ..., N tau."""
         return self.tau * np.arange(self.horizon + 1)
+
+    @cached_property
+    def _windows(self) -> np.ndarray:
+        """(K, N+1, 2) the windows at t = k tau until the path's end, in one pass: sampling
+        them step by step cost more NumPy calls than anything else in the reference. The
+        same operations element by element (t = k tau, plus the offsets, then
+        :meth:`TimedPath.at`), so the same bits."""
+        steps = min(int(self.path.duration / self.tau) + 2, _MAX_SAMPLES // (self.horizon + 1))
+        return self.path.at((self.tau * np.arange(steps))[:, None] + self._offsets)
 
     def follow(self, t: float, p: np.ndarray, goal_index: int
                ) -> tuple[np.ndarray, int, bool]:
@@ -106,7 +126,7 @@ class Follower:
                 goal_index += 1
             target = goals[min(goal_index, len(goals) - 1)]
             return np.tile(target, (n + 1, 1)), goal_index, goal_index >= len(goals)
-        window = self.path.at(t + self._offsets)  # path.window(t, n, tau)
+        window = self._window(t)
         done = t >= self.path.duration and np.linalg.norm(p - self.path.waypoints[-1]) <= (
             self.tolerance)
         return window, goal_index, bool(done)
