@@ -112,17 +112,19 @@ def rk4_unicycle(pose, v, omega, dt: float, substeps: int = 1):
 def _rk4_one(pose: np.ndarray, v: float, omega: float, h: float, substeps: int) -> np.ndarray:
     """:func:`rk4_unicycle` of one pose in Python floats (40 NumPy calls a step cost more
     than the plant's whole integration); bit for bit the array version's answer."""
-    x, y, th = (float(c) for c in pose)
-    half, sixth = 0.5 * h, h / 6.0
+    x, y, th = pose.tolist()
+    cos, sin = math.cos, math.sin
+    sixth = h / 6.0
+    # the same every substep: each product once (the same numbers)
+    turn2, turn4 = 0.5 * h * omega, h * omega
+    turn = sixth * (omega + 2 * omega + 2 * omega + omega)
     for _ in range(substeps):
-        c1, s1 = math.cos(th), math.sin(th)
-        t2 = th + half * omega  # k2 and k3 are taken at the same heading
-        c2, s2 = math.cos(t2), math.sin(t2)
-        t4 = th + h * omega
-        c4, s4 = math.cos(t4), math.sin(t4)
-        x = x + sixth * (v * c1 + 2 * (v * c2) + 2 * (v * c2) + v * c4)
-        y = y + sixth * (v * s1 + 2 * (v * s2) + 2 * (v * s2) + v * s4)
-        th = th + sixth * (omega + 2 * omega + 2 * omega + omega)
+        t2 = th + turn2  # k2 and k3 are taken at the same heading
+        t4 = th + turn4
+        vc2, vs2 = 2 * (v * cos(t2)), 2 * (v * sin(t2))
+        x = x + sixth * (v * cos(th) + vc2 + vc2 + v * cos(t4))
+        y = y + sixth * (v * sin(th) + vs2 + vs2 + v * sin(t4))
+        th = th + turn
     return np.array([x, y, th])
 
 
