@@ -106,7 +106,7 @@ class PedestrianModel(Protocol):
 
 def substeps(dt: float, max_step: float) -> int:
     """Equal substeps of ``dt`` no longer than ``max_step`` (a float's slack allowed)."""
-    return max(1, int(np.ceil(dt / max_step - 1e-9)))
+    return max(1, math.ceil(dt / max_step - 1e-9))
 
 
 def preferred_velocity(walkers: Walkers, position: list[tuple[float, float]], t: float,
