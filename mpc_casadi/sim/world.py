@@ -62,12 +62,12 @@ class World:
         """What an exact sensor sees (``sensor.mode: ground_truth``): the visible
         pedestrians (k, 5), their positions noisy by ``sensor.noise_std``, and their
         scenario indices (k,); ``visible``: :meth:`visible`, if the caller has it."""
-        visible = self.visible() if visible is None else visible
-        seen = self.obstacles[visible].copy()
+        index = np.flatnonzero(self.visible() if visible is None else visible)
+        seen = self.obstacles[index]  # a copy: the noise below leaves the truth alone
         noise = self.scenario.sensor.noise_std
         if noise > 0 and len(seen):
             seen[:, :2] += self.rng.normal(0.0, noise, (len(seen), 2))
-        return seen, np.flatnonzero(visible)
+        return seen, index
 
     def scan(self, spec: laser.LaserSpec) -> laser.Scan:
         """One laser scan from the axle centre of the walls and the pedestrians."""
