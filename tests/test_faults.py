@@ -21,10 +21,11 @@ from mpc_casadi.sim.loop import run
 TAU = 0.2
 
 
-def scene(obstacles: list[dict]) -> dict:
+def scene(obstacles: list[dict], anchor_points: bool = False, step: str = "python") -> dict:
     return {"name": "faults", "duration": 45.0, "robot": {"start": [0.0, 0.0, 0.0]},
-            "controller": {"horizon": 10, "tau": TAU},
+            "controller": {"horizon": 10, "tau": TAU, "step": step},
             "reference": {"waypoints": [[0.0, 0.0], [5.0, 0.0]], "speed": 0.36},
+            "avoidance": {"anchor_points": anchor_points},
             "obstacles": obstacles}
 
 
@@ -75,11 +76,15 @@ def check_log(result) -> None:
 
 
 @given(obstacles=st.lists(crossing(), max_size=2), injected=st.lists(faults, min_size=1,
-                                                                     max_size=2))
-@settings(max_examples=25)
+                                                                     max_size=2),
+       anchor_points=st.booleans(), step=st.sampled_from(["python", "c"]))
+@settings(max_examples=25, deadline=None)
 def test_every_step_of_every_faulty_run_keeps_the_limits_and_the_goal_is_reached(
-        obstacles, injected):
-    result = run(scenario_from_dict(scene(obstacles), "faults.yaml"), faults=injected)
+        obstacles, injected, anchor_points, step):
+    """With the Python or the C step, and the anchor-point generator (compiled with the C
+    step) feeding it or not."""
+    result = run(scenario_from_dict(scene(obstacles, anchor_points, step), "faults.yaml"),
+                 faults=injected)
     assert result.error is None
     check_invariants(result)
     check_log(result)
@@ -114,12 +119,18 @@ def test_solver_faults_fall_back_then_brake_and_recover(kind):
     check_invariants(result)
 
 
-def test_absurd_and_non_finite_tracks_never_reach_the_command():
+@pytest.mark.parametrize("step", ["python", "c"])
+@pytest.mark.parametrize("anchor_points", [False, True])
+def test_absurd_and_non_finite_tracks_never_reach_the_command(anchor_points, step):
+    """Made-up tracks have no scenario index: the anchor points' record says -1 for them."""
+    crosser = {"position": [2.5, -2.0], "velocity": [0.0, 0.5]}
     for kind in ("tracks_absurd", "tracks_nonfinite"):
-        result = run(scenario_from_dict(scene([]), "faults.yaml"),
+        result = run(scenario_from_dict(scene([crosser], anchor_points, step), "faults.yaml"),
                      faults=[Fault(kind, 1.0, 3.0)])
         assert result.error is None and result.goal_reached
         check_invariants(result)
+        if anchor_points:
+            assert set(np.unique(result.log["anchor_obstacle"])) <= {-1, 0}
 
 
 def test_a_scenario_file_declares_its_faults():

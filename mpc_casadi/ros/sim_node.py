@@ -159,7 +159,9 @@ class SimNode(Node):
         if self._sensed is None:
             people, ids = w.ground_truth() if self.exact else (np.zeros((0, 5)), np.zeros(0))
             scan = w.scan(self.spec)
-            people, _, silent = self.faults.sense(w.t, w.pose, people, np.zeros((0, 2, 2)))
+            people, ids, _, silent = self.faults.sense(w.t, w.pose, people,
+                                                       np.asarray(ids, dtype=int),
+                                                       np.zeros((0, 2, 2)))
             self._sensed = (people, ids, scan, silent, self.faults.localise(w.t, w.pose))
         return self._sensed
 

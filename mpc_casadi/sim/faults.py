@@ -72,20 +72,23 @@ class Faults:
     def _on(self, kind: str, t: float) -> list[Fault]:
         return [f for f in self.faults if f.kind == kind and f.active(t)]
 
-    def sense(self, t: float, pose: np.ndarray, seen: np.ndarray, walls: np.ndarray
-              ) -> tuple[np.ndarray, np.ndarray, bool]:
-        """What the sensor reports at t: (obstacles (n, 5), walls (m, 2, 2), blind)."""
+    def sense(self, t: float, pose: np.ndarray, seen: np.ndarray, seen_index: np.ndarray,
+              walls: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+        """What the sensor reports at t: (obstacles (n, 5), their scenario indices (n,),
+        walls (m, 2, 2), blind). Tracks a fault makes up have index -1."""
         if self._on("sensor_silent", t):
-            return np.zeros((0, 5)), np.zeros((0, 2, 2)), True
+            return np.zeros((0, 5)), np.zeros(0, dtype=int), np.zeros((0, 2, 2)), True
         if self._on("tracks_absurd", t):
             x, y = float(pose[0]), float(pose[1])
             seen = np.array([[x, y, 0.0, 0.0, 0.3], [1e9, -1e9, 1e9, 1e9, 1e9],
                              [x + 1.0, y, 50.0, 0.0, 10.0]])
+            seen_index = np.full(len(seen), -1)
         if self._on("tracks_nonfinite", t):
             seen = np.array(seen, dtype=float).reshape(-1, 5)
             seen = np.vstack([np.full_like(seen, np.nan),
                               [[np.inf, -np.inf, np.nan, np.inf, np.nan]]])
-        return seen, walls, False
+            seen_index = np.append(np.asarray(seen_index, dtype=int), -1)
+        return seen, seen_index, walls, False
 
     def localise(self, t: float, pose: np.ndarray) -> np.ndarray:
         """The pose the controller is given at t."""

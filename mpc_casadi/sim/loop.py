@@ -177,7 +177,7 @@ def run(scenario: Scenario, controller: Controller | None = None,
                 (seen, seen_index), walls = world.ground_truth(visible), segments
             # What the controller is given: faults act here (the plant is not touched).
             injected.now = t
-            seen, walls, blind = injected.sense(t, pose, seen, walls)
+            seen, seen_index, walls, blind = injected.sense(t, pose, seen, seen_index, walls)
             measured = injected.localise(t, pose)
             p_measured = p if measured is pose else point_position(measured, rob.epsilon)
 
