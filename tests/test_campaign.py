@@ -20,10 +20,11 @@ import yaml
 
 from mpc_casadi.bench.campaign import campaign as bench_campaign
 from mpc_casadi.campaign.families import FAMILIES, FamilySettings, generate
-from mpc_casadi.campaign.runner import run_campaign, run_episode
+from mpc_casadi.campaign.runner import EpisodeCache, run_campaign, run_episode
 from mpc_casadi.campaign.spec import _ADAPTER, load_campaign
 from mpc_casadi.campaign.store import RESULTS, Store
 from mpc_casadi.cli import main
+from mpc_casadi.codegen.anchor import CAnchorGenerator
 from mpc_casadi.control.c_step import CController
 from mpc_casadi.report.metrics import episode_metrics
 from mpc_casadi.sim.adapters import build_controller
@@ -174,13 +175,20 @@ def test_a_campaign_killed_part_way_resumes_with_every_episode_counted_once(tmp_
 
 
 def test_the_c_step_runs_the_same_episodes_as_the_python_step():
-    # bench campaign compares their rates on this premise: equal work
+    """Also when episodes share what they build (as on a worker): bench campaign compares
+    rates on this premise, equal work. With anchor points the C step runs the compiled
+    generator."""
     got = {}
     for step in ("python", "c"):
         spec = _ADAPTER.validate_python(bench_campaign(4, "anchor_plain", step))
         ctrl = build_controller(spec.episode(1000, "anchor_plain"), notify=lambda _: None)
         assert isinstance(ctrl, CController) == (step == "c")
-        got[step] = [run_episode(json.dumps(asdict(spec)), seed, "anchor_plain", None)
-                     for seed in spec.seeds()]
-    assert got["c"] == got["python"]
-    assert any(m["success"] for _, _, m in got["c"])
+        cache = EpisodeCache(None)
+        for shared in (None, cache):
+            got[step, shared is None] = [
+                run_episode(json.dumps(asdict(spec)), seed, "anchor_plain", None, shared)
+                for seed in spec.seeds()]
+        assert isinstance(cache.anchor_generator(spec.episode(1000, "anchor_plain")),
+                          CAnchorGenerator) == (step == "c")
+    assert got["c", True] == got["python", True] == got["c", False] == got["python", False]
+    assert any(m["success"] for _, _, m in got["c", True])

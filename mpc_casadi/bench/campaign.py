@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..campaign.runner import run_campaign, run_episode
+from ..campaign.runner import EpisodeCache, run_campaign, run_episode
 from ..campaign.spec import _ADAPTER
 from ..campaign.store import RESULTS, Store
 
@@ -53,7 +53,8 @@ def measure(doc: dict, workers: int, folder: Path) -> tuple[dict, list[dict]]:
             rows = store.rows(spec.digest())
     else:
         spec_json = _ADAPTER.dump_json(spec).decode()
-        got = [run_episode(spec_json, seed, v, None) for v in spec.variants
+        cache = EpisodeCache(None)  # what a worker keeps between episodes
+        got = [run_episode(spec_json, seed, v, None, cache) for v in spec.variants
                for seed in spec.seeds()]
         wall = time.perf_counter() - start
         # as the store gives them back (through JSON)

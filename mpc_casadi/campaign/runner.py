@@ -37,8 +37,10 @@ def success_key(limit: float) -> str:
     return f"success_within_{limit:g}s"
 
 
-class _WorkerCache:
-    """The backends a worker built, one per problem structure (kept on the worker)."""
+class EpisodeCache:
+    """What episodes reuse: the backends built, one per problem structure, and the
+    anchor-point generators, one per step kind (kept on a Dask worker, or by the caller
+    that runs episodes one after another in its process)."""
 
     def __init__(self, cache_dir: str | None):
         self.cache_dir = cache_dir
@@ -64,24 +66,25 @@ class _WorkerCache:
         return backend
 
 
-def _cache(cache_dir: str | None) -> _WorkerCache:
+def _cache(cache_dir: str | None) -> EpisodeCache:
     try:
         worker = distributed.get_worker()
     except ValueError:  # not on a Dask worker: nothing to keep between calls
-        return _WorkerCache(cache_dir)
+        return EpisodeCache(cache_dir)
     cache = getattr(worker, "_mpc_campaign_cache", None)
     if cache is None:
-        cache = _WorkerCache(cache_dir)
+        cache = EpisodeCache(cache_dir)
         worker._mpc_campaign_cache = cache
     return cache
 
 
-def run_episode(spec_json: str, seed: int, variant: str, cache_dir: str | None
-                ) -> tuple[int, str, dict]:
-    """One episode: (seed, variant, its metrics). Runs on a worker."""
+def run_episode(spec_json: str, seed: int, variant: str, cache_dir: str | None,
+                cache: EpisodeCache | None = None) -> tuple[int, str, dict]:
+    """One episode: (seed, variant, its metrics). Runs on a worker (whose cache it uses),
+    or in this process with ``cache`` (else a fresh one: everything built anew)."""
     spec = _ADAPTER.validate_json(spec_json, strict=True)
     scenario = spec.episode(seed, variant)
-    cache = _cache(cache_dir)
+    cache = cache if cache is not None else _cache(cache_dir)
     controller = build_controller(scenario, backend=cache.backend(scenario))
     result = run(scenario, controller, anchor_generator=cache.anchor_generator(scenario))
     metrics = episode_metrics(result, spec.settings.time_limit)
