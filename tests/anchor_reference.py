@@ -2,7 +2,8 @@
 tests/test_anchor_speedup.py holds the package's faster one against: the corridor points
 spliced pass by pass, the general polyline sampler, the reference directions from a
 3-D distance array, the merging index, required velocity, first collision and obstacle
-frames with NumPy scalars. Everything else is the package's own (unchanged by them)."""
+frames with NumPy scalars. Everything else is the package's own (unchanged by them). One
+change since: the corridor coordinates' product is written out, as in the package."""
 
 from __future__ import annotations
 
@@ -98,8 +99,11 @@ class CorridorPoints:
         if n_obs == 0 or len(traj) == 0:
             i = np.zeros(0, int)
             return cls(i, i, np.zeros(0), np.zeros(0))
-        # Lateral and longitudinal coordinates for every obstacle, (K, 2n), in one product.
-        proj = traj @ frame.axes
+        # Lateral and longitudinal coordinates for every obstacle, (K, 2n), the product
+        # written out as the package now writes it (a BLAS product may fuse multiply-adds,
+        # and round otherwise than the compiled generator).
+        proj = traj[:, :1] * frame.axes[0]
+        proj += traj[:, 1:] * frame.axes[1]
         proj -= frame.axes_offset
         lat, lon = proj[:, :n_obs], proj[:, n_obs:]
         # Strictly between l_s and l_f (a leg along l_s or l_f only touches E); ignored

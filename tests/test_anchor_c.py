@@ -1,8 +1,8 @@
 """The compiled anchor-point generator (codegen/anchor.py, templates/anchor_points.c) gives
-the answers of the Python one (anchor/algorithm.py): the same decisions (stop, avoided and
-rejected obstacles, partitions, kinds, merging indices, lengths of T_new and T_ref) and
-the same numbers to rounding, on drawn crowds, on a detour longer than its first buffers,
-and in the closed loop of the thesis scenarios, where the runs are the same."""
+the answers of the Python one (anchor/algorithm.py) bit for bit: the same decisions (stop,
+avoided and rejected obstacles, partitions, kinds, merging indices) and the same numbers,
+on drawn crowds, on a detour longer than its first buffers, in the closed loop of the
+thesis scenarios, and from the documented C program."""
 
 from __future__ import annotations
 
@@ -28,18 +28,18 @@ def generator(tmp_path_factory):
 
 
 def assert_same(c: AnchorResult, py: AnchorResult) -> None:
+    """Bit for bit: the C does the Python's arithmetic in its order, without fused
+    multiply-adds, and NumPy's pairwise sums as NumPy does them."""
     assert (c.stop, c.rejected, c.avoided) == (py.stop, py.rejected, py.avoided)
-    assert c.t_new.shape == py.t_new.shape and c.t_ref.shape == py.t_ref.shape
-    np.testing.assert_allclose(c.t_new, py.t_new, rtol=0, atol=1e-9)
-    np.testing.assert_allclose(c.t_ref, py.t_ref, rtol=0, atol=1e-9)
-    assert (c.merging_point is None) == (py.merging_point is None)
+    assert np.array_equal(c.t_new, py.t_new) and np.array_equal(c.t_ref, py.t_ref)
+    assert np.array_equal(np.asarray(c.merging_point, float),
+                          np.asarray(py.merging_point, float), equal_nan=True)
     for a, b in zip(c.avoidances, py.avoidances, strict=True):
-        assert (a.k_c, a.n_c, a.kind, a.ref_index) == (b.k_c, b.n_c, b.kind, b.ref_index)
-        assert a.t_c == pytest.approx(b.t_c, rel=1e-12)  # t_c of standing people is ~1e9 s
-        assert a.v_r == pytest.approx(b.v_r, rel=1e-12, abs=1e-12)
+        assert (a.k_c, a.n_c, a.t_c, a.v_r, a.kind, a.ref_index) == (
+            b.k_c, b.n_c, b.t_c, b.v_r, b.kind, b.ref_index)
         for name in ("reference_point", "anchor_point", "start_point", "finish_point",
                      "merging_point", "corners"):
-            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-9)
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
 
 
 @settings(max_examples=150, deadline=None)
@@ -122,7 +122,7 @@ def test_closed_loop_runs_are_the_same_with_the_compiled_generator(generator, na
     for key, value in py.log.items():
         if key.endswith("time"):
             continue
-        np.testing.assert_allclose(c.log[key], value, rtol=0, atol=1e-9, err_msg=key)
+        assert np.array_equal(c.log[key], value, equal_nan=value.dtype.kind == "f"), key
 
 
 def test_the_documented_c_program_builds_from_the_generated_folder_and_agrees(tmp_path):
@@ -152,7 +152,7 @@ def test_the_documented_c_program_builds_from_the_generated_folder_and_agrees(tm
     assert out[0] == (f"stop 0 avoided {len(py.avoidances)} t_new {len(py.t_new)} "
                       f"t_ref {len(py.t_ref)}")
     assert len(py.avoidances) == 1 and len(py.t_new) > len(ref)  # it did bend
-    anchor = [float(v) for v in out[1].split()[1:]]
-    np.testing.assert_allclose(anchor, py.avoidances[0].anchor_point, atol=1e-9)
+    anchor = [float(v) for v in out[1].split()[1:]]  # printed with 12 digits
+    np.testing.assert_allclose(anchor, py.avoidances[0].anchor_point, rtol=1e-11, atol=1e-11)
     window = np.array([[float(v) for v in ln.split()] for ln in out[2:]])
-    np.testing.assert_allclose(window, py.t_new[:21], atol=1e-9)
+    np.testing.assert_allclose(window, py.t_new[:21], rtol=1e-11, atol=1e-11)

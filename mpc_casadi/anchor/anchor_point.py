@@ -76,7 +76,7 @@ def get_anchor_point(p_ref: np.ndarray, local: LocalFrame, exit_lat: float
     """
     d_s = local.d_s
     a, b = local.to_local(p_ref)
-    r = math.hypot(a, b)
+    r = math.sqrt(a * a + b * b)  # not math.hypot, Python's own: C's sqrt rounds alike
     if abs(b) < d_s and a >= 0.0:
         sigma = _side(b, exit_lat)
         return (local.to_world(-d_s, sigma * d_s), sigma, AnchorKind.ESCAPE,

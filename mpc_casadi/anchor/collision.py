@@ -56,7 +56,8 @@ class ObstacleFrame:
     moving: np.ndarray
     """Obstacles the method handles: finite and faster than MIN_OBSTACLE_SPEED (n,)."""
     axes: np.ndarray
-    """[n | e] as columns (2, 2n): points @ axes gives lateral and longitudinal."""
+    """[n | e] as columns (2, 2n): x * axes[0] + y * axes[1] gives lateral and
+    longitudinal."""
     axes_offset: np.ndarray
     """Projections of the centres on the axes (2n,)."""
     corridor: np.ndarray
@@ -133,7 +134,11 @@ def projected(traj: np.ndarray, frame: ObstacleFrame) -> tuple[np.ndarray, np.nd
     (:func:`partitions`).
     Neither depends on time: when Algorithm 2 splices an avoidance trajectory in, only
     the new samples are projected, and spliced in alike."""
-    proj = np.asarray(traj, dtype=float) @ frame.axes
+    # Written out, not traj @ axes: a BLAS product may fuse the multiply-adds, so it would
+    # round otherwise than the compiled generator (and than another machine's BLAS).
+    traj = np.asarray(traj, dtype=float)
+    proj = traj[:, :1] * frame.axes[0]
+    proj += traj[:, 1:] * frame.axes[1]
     proj -= frame.axes_offset
     n_obs = len(frame)
     near = np.abs(proj[:, :n_obs]) < frame.corridor

@@ -5,8 +5,8 @@
 P_A, T_A, merging, T_l), with the plain-array API of ``anchor_points.h`` for a robot
 program. :func:`compiled_anchor_generator` builds it once into the cache, in a folder
 named by a hash of the two files and the compiler, and returns a :class:`CAnchorGenerator`:
-a callable with ``modify_trajectory``'s signature and answers (tests/test_anchor_c.py
-holds them together on drawn crowds and on the shipped scenarios).
+a callable with ``modify_trajectory``'s signature and its answers bit for bit
+(tests/test_anchor_c.py: drawn crowds, thesis runs).
 """
 
 from __future__ import annotations

@@ -3,8 +3,9 @@
  * Function by function the C form of mpc_casadi/anchor: effective.py (standing and slow
  * people passed as standing ones), collision.py (partitions, Eq. 4.19-4.23), anchor_point.py
  * (P_A and T_A, Eq. 4.24-4.25) and algorithm.py (the loop, merging, T_l). The arithmetic is
- * the Python's, operation by operation and in its order, so the answers agree to rounding
- * (tests/test_anchor_c.py); compile with -ffp-contract=off to keep it so.
+ * the Python's, operation by operation and in its order (NumPy's pairwise sums included),
+ * so the answers are the Python's bit for bit (tests/test_anchor_c.py); compile with
+ * -ffp-contract=off to keep it so.
  */
 #include "anchor_points.h"
 
@@ -222,12 +223,34 @@ static int first_collision(const anchor_params *p, const double *traj, int k,
   return found;
 }
 
-static double path_length(const double *traj, int k) {
-  double s = 0.0;
-  for (int i = 0; i < k; i++)
-    s += hypot(traj[2 * i + 2] - traj[2 * i], traj[2 * i + 3] - traj[2 * i + 1]);
-  return s;
+static double step_length(const double *traj, int i) {
+  return hypot(traj[2 * i + 2] - traj[2 * i], traj[2 * i + 3] - traj[2 * i + 1]);
 }
+
+/* NumPy's pairwise summation (what .sum() does) of n step lengths from step i. */
+static double pairwise_steps(const double *traj, int i, int n) {
+  if (n < 8) {
+    double res = 0.0;
+    for (int k = 0; k < n; k++) res += step_length(traj, i + k);
+    return res;
+  }
+  if (n <= 128) {
+    double r[8];
+    int k;
+    for (int j = 0; j < 8; j++) r[j] = step_length(traj, i + j);
+    for (k = 8; k < n - (n % 8); k += 8)
+      for (int j = 0; j < 8; j++) r[j] += step_length(traj, i + k + j);
+    double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+    for (; k < n; k++) res += step_length(traj, i + k);
+    return res;
+  }
+  int n2 = n / 2;
+  n2 -= n2 % 8;
+  return pairwise_steps(traj, i, n2) + pairwise_steps(traj, i + n2, n - n2);
+}
+
+/* s_c: length of the trajectory from its start to sample k (collision.py: path_length). */
+static double path_length(const double *traj, int k) { return 0.0 + pairwise_steps(traj, 0, k); }
 
 /* anchor_point.py ------------------------------------------------------------------ */
 
@@ -247,7 +270,7 @@ static int anchor_point(const double p_ref[2], const frame_row *r, double exit_l
                         double p_a[2], double *sigma, double escape[2]) {
   double d_s = r->d_s, a, b;
   to_local(r, p_ref[0], p_ref[1], &a, &b);
-  double rr = hypot(a, b);
+  double rr = sqrt(a * a + b * b);
   if (fabs(b) < d_s && a >= 0.0) {
     *sigma = side_of(b, exit_lat);
     to_world(r, -d_s, *sigma * d_s, p_a);
