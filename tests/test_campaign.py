@@ -15,6 +15,7 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
+import psutil
 import pytest
 import yaml
 
@@ -114,9 +115,18 @@ def two_workers(tmp_path_factory):
     return spec, folder
 
 
+def _workers_alive() -> list:
+    """This process's Dask workers (started by multiprocessing's spawn)."""
+    return [p for p in psutil.Process().children(recursive=True)
+            if "spawn_main" in " ".join(p.cmdline())]
+
+
 def test_one_and_two_workers_give_identical_rows(two_workers, tmp_path):
+    """And the local cluster is shut down with each run: no worker outlives it."""
     spec, folder = two_workers
+    assert _workers_alive() == []
     assert run_campaign(spec, tmp_path, workers=1, notify=lambda _: None) == 6
+    assert _workers_alive() == []
     assert rows_of(tmp_path) == rows_of(folder)
     assert len(rows_of(folder)) == 6 and {r["variant"] for r in rows_of(folder)} == {
         "anchor_plain", "plain"}

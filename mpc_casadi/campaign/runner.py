@@ -13,11 +13,12 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import asdict
 from pathlib import Path
 
@@ -94,17 +95,25 @@ def run_episode(spec_json: str, seed: int, variant: str, cache_dir: str | None,
     return seed, variant, metrics
 
 
-def _client(workers: int, scheduler: str | None) -> distributed.Client:
+@contextlib.contextmanager
+def _client(workers: int, scheduler: str | None) -> Iterator[distributed.Client]:
+    """A client of ``scheduler``, or of a local cluster of ``workers`` that is shut down
+    with it (a client does not close a cluster it was handed: its workers would live on
+    until the process ends)."""
     if scheduler:
         try:
-            return distributed.Client(scheduler, timeout="10s")
+            client = distributed.Client(scheduler, timeout="10s")
         except (OSError, TimeoutError, ValueError) as err:
             raise UserError(f"--scheduler {scheduler}: cannot connect "
                             f"({str(err).splitlines()[0][:120]})") from None
-    cluster = distributed.LocalCluster(
-        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-        scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR)
-    return distributed.Client(cluster)
+        with client:
+            yield client
+        return
+    with distributed.LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+            scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR) as cluster, \
+            distributed.Client(cluster) as client:
+        yield client
 
 
 def run_campaign(spec: CampaignSpec, out_dir: Path, workers: int = 2,
