@@ -202,3 +202,21 @@ def test_the_c_step_runs_the_same_episodes_as_the_python_step():
                           CAnchorGenerator) == (step == "c")
     assert got["c", True] == got["python", True] == got["c", False] == got["python", False]
     assert any(m["success"] for _, _, m in got["c", True])
+
+
+@pytest.mark.slow
+def test_bench_campaign_quick_compares_equal_work_and_times_the_cluster_apart(tmp_path):
+    """Every run of a variant gave the same episodes (the benchmark stops otherwise), and
+    each Dask run's rate leaves out its cluster's start, which is reported beside it."""
+    import csv
+
+    assert main(["bench", "campaign", "--quick", "--out", str(tmp_path)]) == 0
+    with open(tmp_path / "campaign.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 9 and {r["variant"] for r in rows} == {"anchor_plain", "mpc"}
+    for r in rows:
+        assert int(r["episodes"]) == 8
+        assert (float(r["start_s"]) > 0) == (int(r["workers"]) > 0)
+        rate = float(r["episodes"]) / float(r["wall_s"]) / max(int(r["workers"]), 1)
+        assert float(r["per_worker_per_s"]) == pytest.approx(rate, rel=1e-3)
+    assert "C step over Python step" in (tmp_path / "campaign.md").read_text()

@@ -6,24 +6,27 @@ The same campaign (circle crossing, 5 ORCA pedestrians, 45 s episodes) runs with
 (``mpc``, the reference straight to the goal), each on a ``LocalCluster`` of 1 worker into a
 fresh folder; the C step with anchor points runs on 2 workers too. The same episodes also
 run one after another in this process (``workers = 0``): the rate without the scheduler.
-Rates are episodes per second over the whole call, the cluster's start included. Runs of
-the same variant write the same rows (checked: the C step commands what the Python step
+Rates are episodes per second from the first episode submitted to the last stored; the
+cluster's start (its processes, and each worker importing mpc_casadi) comes before and is
+reported on its own (``start_s``): a one-off that a campaign of hours does not feel. Runs
+of the same variant write the same rows (checked: the C step commands what the Python step
 does), so the rates compare equal work. Output: ``campaign.csv`` and ``campaign.md``.
 """
 
 from __future__ import annotations
 
 import csv
+import importlib
 import json
 import tempfile
 import time
 from pathlib import Path
 
-from ..campaign.runner import EpisodeCache, run_campaign, run_episode
+from ..campaign.runner import EpisodeCache, dask_client, run_campaign, run_episode
 from ..campaign.spec import _ADAPTER
 from ..campaign.store import RESULTS, Store
 
-COLUMNS = ("variant", "step", "workers", "episodes", "wall_s", "episodes_per_s",
+COLUMNS = ("variant", "step", "workers", "start_s", "episodes", "wall_s", "episodes_per_s",
            "per_worker_per_s")
 VARIANTS = {"anchor_plain": {"avoidance": {"anchor_points": True,
                                            "position_constraints": "plain"}},
@@ -45,10 +48,15 @@ def campaign(episodes: int, variant: str = "anchor_plain", step: str = "python")
 
 def measure(doc: dict, workers: int, folder: Path) -> tuple[dict, list[dict]]:
     spec = _ADAPTER.validate_python(doc)
-    start = time.perf_counter()
+    start, started = time.perf_counter(), 0.0
     if workers:
-        run_campaign(spec, folder, workers=workers, notify=lambda _: None)
-        wall = time.perf_counter() - start
+        with dask_client(workers) as client:
+            client.run(importlib.import_module, "mpc_casadi.campaign.runner")
+            started = time.perf_counter() - start
+            start = time.perf_counter()
+            run_campaign(spec, folder, scheduler=client.scheduler.address,
+                         notify=lambda _: None)
+            wall = time.perf_counter() - start
         with Store(folder / RESULTS) as store:
             rows = store.rows(spec.digest())
     else:
@@ -60,7 +68,8 @@ def measure(doc: dict, workers: int, folder: Path) -> tuple[dict, list[dict]]:
         # as the store gives them back (through JSON)
         rows = [{"seed": seed, "variant": v, **json.loads(json.dumps(m))} for seed, v, m in got]
     n = len(rows)
-    return {"workers": workers, "episodes": n, "wall_s": wall, "episodes_per_s": n / wall,
+    return {"workers": workers, "start_s": started, "episodes": n, "wall_s": wall,
+            "episodes_per_s": n / wall,
             "per_worker_per_s": n / wall / max(workers, 1)}, rows
 
 
@@ -76,7 +85,8 @@ def main(out_dir: Path, quick: bool = False) -> None:
             raise RuntimeError(f"{variant}: the {step} step on {workers} worker(s) gave "
                                "other episodes than the first run")
         print(f"{variant}, {step} step, {workers} worker(s): {row['episodes']} episodes in "
-              f"{row['wall_s']:.1f} s ({row['episodes_per_s']:.2f} per s)", flush=True)
+              f"{row['wall_s']:.1f} s ({row['episodes_per_s']:.2f} per s; cluster start "
+              f"{row['start_s']:.1f} s)", flush=True)
     with open(out_dir / "campaign.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=COLUMNS)
         w.writeheader()
@@ -87,12 +97,14 @@ def main(out_dir: Path, quick: bool = False) -> None:
              f"Command: `mpc-casadi bench campaign{' --quick' if quick else ''}`: circle "
              "crossing, 5 ORCA pedestrians, 45 s episodes, plain position constraints, with "
              "anchor points (`anchor_plain`) and without (`mpc`); workers 0: one after another "
-             "in this process, no Dask; otherwise a `LocalCluster`, its start included.", "",
-             "| variant | step | workers | episodes | wall [s] | episodes/s | per worker |",
-             "|---|---|---|---|---|---|---|"]
-    lines += [f"| {r['variant']} | {r['step']} | {r['workers']} | {r['episodes']} | "
-              f"{r['wall_s']:.1f} | {r['episodes_per_s']:.2f} | {r['per_worker_per_s']:.2f} |"
-              for r in results]
+             "in this process, no Dask; otherwise a `LocalCluster`, whose start (its "
+             "processes, mpc_casadi imported on each worker) is timed apart.", "",
+             "| variant | step | workers | cluster start [s] | episodes | wall [s] | "
+             "episodes/s | per worker |",
+             "|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['variant']} | {r['step']} | {r['workers']} | {r['start_s']:.1f} | "
+              f"{r['episodes']} | {r['wall_s']:.1f} | {r['episodes_per_s']:.2f} | "
+              f"{r['per_worker_per_s']:.2f} |" for r in results]
     lines += ["", "Same episodes in every run of a variant (checked). Per worker, C step over "
               "Python step: "
               + ", ".join(f"{v} {rate[(v, 'c', w)] / rate[(v, 'python', w)]:.2f}x"

@@ -96,7 +96,7 @@ def run_episode(spec_json: str, seed: int, variant: str, cache_dir: str | None,
 
 
 @contextlib.contextmanager
-def _client(workers: int, scheduler: str | None) -> Iterator[distributed.Client]:
+def dask_client(workers: int, scheduler: str | None = None) -> Iterator[distributed.Client]:
     """A client of ``scheduler``, or of a local cluster of ``workers`` that is shut down
     with it (a client does not close a cluster it was handed: its workers would live on
     until the process ends)."""
@@ -136,7 +136,7 @@ def run_campaign(spec: CampaignSpec, out_dir: Path, workers: int = 2,
         spec_json = json.dumps(asdict(spec))
         cache = None if cache_dir is None else str(cache_dir)
         start = time.perf_counter()
-        with _client(workers, scheduler) as client:
+        with dask_client(workers, scheduler) as client:
             futures = client.map(run_episode, [spec_json] * len(todo),
                                  [s for s, _ in todo], [v for _, v in todo],
                                  [cache] * len(todo), pure=False)
