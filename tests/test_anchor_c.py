@@ -156,3 +156,18 @@ def test_the_documented_c_program_builds_from_the_generated_folder_and_agrees(tm
     np.testing.assert_allclose(anchor, py.avoidances[0].anchor_point, rtol=1e-11, atol=1e-11)
     window = np.array([[float(v) for v in ln.split()] for ln in out[2:]])
     np.testing.assert_allclose(window, py.t_new[:21], rtol=1e-11, atol=1e-11)
+
+
+def test_an_unwritable_cache_folder_says_so_in_one_line_and_the_python_generator_runs(
+        tmp_path):
+    scenario = load_scenario("scenarios/thesis_5_6_fast_crossing.yaml")
+    scenario = dataclasses.replace(
+        scenario, controller=dataclasses.replace(scenario.controller, step="c"))
+    blocked = tmp_path / "a-file"
+    blocked.write_text("")  # a file where the cache folder should be
+    lines: list[str] = []
+    assert adapters.anchor_generator(scenario, blocked / "cache", lines.append) is (
+        modify_trajectory)
+    assert len(lines) == 1 and lines[0].startswith(
+        f"compiled anchor-point generator unavailable: cache folder {blocked / 'cache'} is "
+        "not writable")

@@ -31,6 +31,7 @@ from ..anchor.algorithm import (
 from ..anchor.anchor_point import AnchorKind
 from ..base.paths import codegen_cache
 from .build import BuildError, file_checksum, find_compiler, run_compiler
+from .cache import check_writable
 from .load import LoadError
 from .templates import text
 
@@ -118,7 +119,7 @@ def compiled_anchor_generator(cache_folder: Path | str | None = None,
             notify(f"reusing the compiled anchor-point generator in {folder}")
             return CAnchorGenerator(library)
         notify(f"{library}: checksum mismatch (damaged or replaced); rebuilding it")
-    root.mkdir(parents=True, exist_ok=True)
+    check_writable(root)
     tmp = Path(tempfile.mkdtemp(prefix=".build-anchor-", dir=root))
     try:
         built = build_library(tmp)
@@ -145,6 +146,11 @@ class CAnchorGenerator:
         except OSError as err:
             raise LoadError(f"{library}: cannot load ({err})") from None
         self.library = Path(library)
+        sizes = [ctypes.c_int() for _ in range(3)]
+        self._lib.anchor_sizes(*[ctypes.byref(x) for x in sizes])
+        if [x.value for x in sizes] != [ctypes.sizeof(t) for t in (ParamsC, AvoidanceC,
+                                                                    OutputC)]:
+            raise LoadError(f"{library}: the generator's structs do not match")
         self._modify = self._lib.anchor_modify
         self._modify.restype = _I
         v = ctypes.c_void_p  # addresses as ints: cheaper than pointer objects per call

@@ -63,7 +63,8 @@ def _resolved(structure: MpcStructure, layout: str | None) -> MpcStructure:
     return replace(structure, layout=registry.resolve_layout(structure, compiled=True))
 
 
-def _writable(root: Path) -> None:
+def check_writable(root: Path) -> None:
+    """Create ``root`` if needed; :class:`BuildError` with one line if it cannot be written."""
     try:
         root.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=root):
@@ -97,7 +98,7 @@ def cached_solver(structure: MpcStructure, cache_folder: Path | str | None = Non
             return solver
     if find_compiler() is None:
         raise BuildError("no C compiler found (set $CC or install cc)")
-    _writable(root)
+    check_writable(root)
     start = time.perf_counter()
     tmp = Path(tempfile.mkdtemp(prefix=".build-", dir=root))
     try:

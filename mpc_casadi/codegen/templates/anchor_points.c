@@ -45,6 +45,12 @@ static size_t align8(size_t n) { return (n + 7u) & ~(size_t)7u; }
 
 static int max_refs(int n_obs) { return 4 * (n_obs + 2); }
 
+void anchor_sizes(int *params, int *avoidance, int *output) {
+  *params = (int)sizeof(anchor_params);
+  *avoidance = (int)sizeof(anchor_avoidance);
+  *output = (int)sizeof(anchor_output);
+}
+
 size_t anchor_work_bytes(int n_obs, int capacity) {
   if (n_obs < 0) n_obs = 0;
   return align8(sizeof(frame_row) * (size_t)n_obs) + align8(sizeof(double) * 5u * (size_t)n_obs)

@@ -64,6 +64,9 @@ typedef struct {
   int rejected;                /* obstacle whose T_A hit the map, or -1 */
 } anchor_output;
 
+/* sizeof the three structs above (a binding checks its own against them). */
+void anchor_sizes(int *params, int *avoidance, int *output);
+
 /* Bytes of work memory for n_obs obstacles and T_new of at most capacity points. */
 size_t anchor_work_bytes(int n_obs, int capacity);
 
