@@ -43,7 +43,7 @@ MAX_CORNERS = 5
 #: The C's numbering of the enums (anchor_points.h).
 STOPS = (StopReason.NO_COLLISION, StopReason.ALREADY_AVOIDED, StopReason.MAP, StopReason.LIMIT)
 KINDS = (AnchorKind.TANGENT, AnchorKind.ESCAPE, AnchorKind.CORNER)
-ERR_T_NEW, ERR_T_REF, ERR_WORK = -1, -2, -3
+ERR_T_NEW, ERR_T_REF, ERR_WORK, ERR_SIZE = -1, -2, -3, -4
 
 _D, _I, _P = ctypes.c_double, ctypes.c_int, ctypes.POINTER(ctypes.c_double)
 
@@ -209,6 +209,9 @@ class CAnchorGenerator:
                 wanted = (2 * out.t_new_len, wanted[1])
             elif flag == ERR_T_REF:
                 wanted = (wanted[0], 2 * out.t_ref_len)
+            elif flag == ERR_SIZE:
+                raise ValueError("anchor points: an avoidance trajectory would have 1e8 "
+                                 "samples or more (obstacles of absurd size or distance)")
             else:
                 raise RuntimeError(f"{self.library}: anchor_modify failed ({flag})")
 

@@ -389,6 +389,7 @@ static int sample_count(const double c[][2], int n_c, double spacing, double *ar
   }
   if (n_c < 2 || total <= TINY) return 0;
   double count = ceil((total - 1e-9) / spacing);
+  if (!(count < ANCHOR_MAX_SAMPLES)) return ANCHOR_MAX_SAMPLES; /* no int overflow */
   return count > 0 ? (int)count : 0;
 }
 
@@ -444,6 +445,7 @@ static int merge_avoidance(work_t *w, anchor_output *out, int i_ref, const ancho
   double arc[ANCHOR_MAX_CORNERS], seg[ANCHOR_MAX_CORNERS];
   int k = out->t_new_len;
   int count = sample_count(av->corners, av->n_corners, spacing, arc, seg);
+  if (count >= ANCHOR_MAX_SAMPLES) return ANCHOR_ERR_SIZE;
   int new_k = i_ref + count + (k - k_f);
   if (new_k > out->t_new_capacity || new_k > w->capacity) {
     out->t_new_len = new_k;
@@ -575,6 +577,7 @@ int anchor_modify(const anchor_params *p, const double *t_ref, int m, const doub
     if (is_free_map(line, 2, segments, n_seg, p->robot_radius)) {
       double lx = line[1][0] - robot[0], ly = line[1][1] - robot[1];
       double length = hypot(lx, ly), c = ceil((length - 1e-9) / spacing);
+      if (!(c < ANCHOR_MAX_SAMPLES)) return ANCHOR_ERR_SIZE;
       int n_l = c > 0 ? (int)c : 0, tail = m - chosen->ref_index;
       if (n_l + tail > out->t_ref_capacity) {
         out->t_ref_len = n_l + tail;

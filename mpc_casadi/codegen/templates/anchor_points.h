@@ -21,8 +21,10 @@ extern "C" {
 enum { ANCHOR_NO_COLLISION = 0, ANCHOR_ALREADY_AVOIDED = 1, ANCHOR_MAP = 2, ANCHOR_LIMIT = 3 };
 /* How P_A was found. */
 enum { ANCHOR_TANGENT = 0, ANCHOR_ESCAPE = 1, ANCHOR_CORNER = 2 };
-/* anchor_modify's errors (negative): an output buffer or the work memory is too small. */
-enum { ANCHOR_ERR_T_NEW = -1, ANCHOR_ERR_T_REF = -2, ANCHOR_ERR_WORK = -3 };
+/* anchor_modify's errors (negative): an output buffer or the work memory is too small, or
+ * a new piece would have ANCHOR_MAX_SAMPLES samples or more (an absurd obstacle). */
+enum { ANCHOR_ERR_T_NEW = -1, ANCHOR_ERR_T_REF = -2, ANCHOR_ERR_WORK = -3, ANCHOR_ERR_SIZE = -4 };
+#define ANCHOR_MAX_SAMPLES 100000000
 
 typedef struct {
   double tau;             /* sampling time of the trajectories [s] */
