@@ -7,8 +7,9 @@ The same campaign (circle crossing, 5 ORCA pedestrians, 45 s episodes) runs with
 fresh folder; the C step with anchor points runs on 2 workers too. The same episodes also
 run one after another in this process (``workers = 0``): the rate without the scheduler.
 Rates are episodes per second from the first episode submitted to the last stored; the
-cluster's start (its processes, and each worker importing mpc_casadi) comes before and is
-reported on its own (``start_s``): a one-off that a campaign of hours does not feel. Runs
+cluster's start (its processes, and one episode outside the campaign on each worker, which
+loads the compiled libraries) comes before and is reported on its own (``start_s``): a
+one-off that a campaign of hours does not feel. The in-process runs warm up alike. Runs
 of the same variant write the same rows (checked: the C step commands what the Python step
 does), so the rates compare equal work. Output: ``campaign.csv`` and ``campaign.md``.
 """
@@ -16,7 +17,6 @@ does), so the rates compare equal work. Output: ``campaign.csv`` and ``campaign.
 from __future__ import annotations
 
 import csv
-import importlib
 import json
 import tempfile
 import time
@@ -47,11 +47,18 @@ def campaign(episodes: int, variant: str = "anchor_plain", step: str = "python")
 
 
 def measure(doc: dict, workers: int, folder: Path) -> tuple[dict, list[dict]]:
+    """(the row of the table, the episodes' rows). Before the clock starts, each worker (or
+    this process) runs one episode outside the campaign: it loads the compiled libraries,
+    once per worker, which a campaign of hours does not feel either."""
     spec = _ADAPTER.validate_python(doc)
+    spec_json = _ADAPTER.dump_json(spec).decode()
+    variant, warm_seed = next(iter(spec.variants)), spec.seed + spec.episodes
     start, started = time.perf_counter(), 0.0
     if workers:
         with dask_client(workers) as client:
-            client.run(importlib.import_module, "mpc_casadi.campaign.runner")
+            client.gather([client.submit(run_episode, spec_json, warm_seed, variant, None,
+                                         workers=[address], pure=False)
+                           for address in client.scheduler_info()["workers"]])
             started = time.perf_counter() - start
             start = time.perf_counter()
             run_campaign(spec, folder, scheduler=client.scheduler.address,
@@ -60,8 +67,9 @@ def measure(doc: dict, workers: int, folder: Path) -> tuple[dict, list[dict]]:
         with Store(folder / RESULTS) as store:
             rows = store.rows(spec.digest())
     else:
-        spec_json = _ADAPTER.dump_json(spec).decode()
         cache = EpisodeCache(None)  # what a worker keeps between episodes
+        run_episode(spec_json, warm_seed, variant, None, cache)
+        start = time.perf_counter()
         got = [run_episode(spec_json, seed, v, None, cache) for v in spec.variants
                for seed in spec.seeds()]
         wall = time.perf_counter() - start
@@ -98,7 +106,7 @@ def main(out_dir: Path, quick: bool = False) -> None:
              "crossing, 5 ORCA pedestrians, 45 s episodes, plain position constraints, with "
              "anchor points (`anchor_plain`) and without (`mpc`); workers 0: one after another "
              "in this process, no Dask; otherwise a `LocalCluster`, whose start (its "
-             "processes, mpc_casadi imported on each worker) is timed apart.", "",
+             "processes, one warm-up episode on each worker) is timed apart.", "",
              "| variant | step | workers | cluster start [s] | episodes | wall [s] | "
              "episodes/s | per worker |",
              "|---|---|---|---|---|---|---|---|"]
