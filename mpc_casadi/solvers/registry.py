@@ -115,8 +115,19 @@ SOLVERS: Mapping[str, SolverInfo] = _frozen({s.name: s for s in (
         exact_with_active_slack=False),
     SolverInfo(
         "superscs", Kind.SOC, ("opti",),
+        # The wheel's SuperSCS 1.3.3 accelerates by default with Anderson, memory 5, at
+        # scale 1. With wheel-speed and acceleration bounds active (and s >= 0 active with a
+        # zero multiplier) its fixed-point residual stayed flat for thousands of iterations
+        # (15000-20000 before it converged, seen): 1 % of random problems without an active
+        # slack stopped at max_iters ("unknown"), and "solved" ones missed DAQP's u(k) by up
+        # to 2.3e-4. Restarted Broyden with memory 100 (SuperSCS's documented direction), at
+        # scale 5: of 2900 such problems none stopped, in at most 1265 iterations (median
+        # 260, against 450), all within 1.2e-5 of DAQP but one that casadi's interface gets
+        # wrong with any options (solvers/opti.py).
         opti_options=_frozen({"superscs.eps": 1e-6, "superscs.verbose": 0,
-                              "superscs.max_iters": 5000})),
+                              "superscs.max_iters": 5000,
+                              "superscs.direction": "restarted_broyden",
+                              "superscs.memory": 100, "superscs.scale": 5.0})),
     SolverInfo(
         "ipopt", Kind.NLP, ("opti",),
         opti_options=_frozen({"ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-9})),
