@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from test_stagewise import (
     SETTINGS,
     TOL,
@@ -72,6 +72,10 @@ def test_every_low_level_layout_agrees_with_the_opti_reference(solver, layout, p
 
 @pytest.mark.parametrize("solver", OPTI_FORMS)
 @given(problem=problems.filter(lambda p: not p["violated"]))
+# SuperSCS stalled here with Anderson acceleration (registry), and answered wrong where the
+# cost's quadratic part is below 1 (solvers/opti.py)
+@example(problem=dict(seed=1_597_583_220, n=5, m=2, violated=False, far=True))
+@example(problem=dict(seed=621, n=2, m=0, violated=False, far=False))
 @settings(max_examples=10)
 def test_every_plugin_in_the_opti_form_agrees_with_daqp(solver, problem):
     """Linear problems without an active slack: every plugin, QP, cone or NLP, finds the

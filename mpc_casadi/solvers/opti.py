@@ -61,6 +61,14 @@ class OptiMpc:
         cost += P["s"] * ca.sumsqr(X[:, n] - P["ref"][n])
         if m:
             cost += P["slack_weight"] * ca.sumsqr(S)
+        if entry.kind is Kind.SOC:
+            # casadi's SuperSCS interface puts 1/2 x'Hx in an epigraph variable t >= 1/2 x'Hx
+            # and also bounds t >= 1: where the optimum's quadratic part is below 1 (xi(k) and
+            # the reference near the origin) it returns another point, "solved" (seen: u(k)
+            # 0.1 off; min x^2/2 - x gave x = 1.41). A free variable of its own cost
+            # (pad - 1.5)^2 puts 2.25 into that part at the optimum, which stays the same.
+            pad = opti.variable()
+            cost += (pad - 1.5) ** 2
         opti.minimize(cost)
 
         opti.subject_to(X[:, 0] == P["xi0"])

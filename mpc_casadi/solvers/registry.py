@@ -118,12 +118,12 @@ SOLVERS: Mapping[str, SolverInfo] = _frozen({s.name: s for s in (
         # The wheel's SuperSCS 1.3.3 accelerates by default with Anderson, memory 5, at
         # scale 1. With wheel-speed and acceleration bounds active (and s >= 0 active with a
         # zero multiplier) its fixed-point residual stayed flat for thousands of iterations
-        # (15000-20000 before it converged, seen): 1 % of random problems without an active
-        # slack stopped at max_iters ("unknown"), and "solved" ones missed DAQP's u(k) by up
-        # to 2.3e-4. Restarted Broyden with memory 100 (SuperSCS's documented direction), at
-        # scale 5: of 2900 such problems none stopped, in at most 1265 iterations (median
-        # 260, against 450), all within 1.2e-5 of DAQP but one that casadi's interface gets
-        # wrong with any options (solvers/opti.py).
+        # (15000-20000 before it converged, seen): 1 in 100 random problems without an
+        # active slack stopped at max_iters ("unknown"), and "solved" ones missed DAQP's
+        # u(k) by up to 2.3e-4. Restarted Broyden with memory 100 (SuperSCS's documented
+        # direction), at scale 5: 2 in 26000 such problems stopped (they need up to 10000
+        # iterations), median 260 iterations against 450, u(k) within 2.2e-5 of DAQP's
+        # (with the epigraph fix of solvers/opti.py). Memory 30 or 50: 11 and 4 in 20000.
         opti_options=_frozen({"superscs.eps": 1e-6, "superscs.verbose": 0,
                               "superscs.max_iters": 5000,
                               "superscs.direction": "restarted_broyden",
