@@ -121,11 +121,13 @@ SOLVERS: Mapping[str, SolverInfo] = _frozen({s.name: s for s in (
         # (15000-20000 before it converged, seen): 1 in 100 random problems without an
         # active slack stopped at max_iters ("unknown"), and "solved" ones missed DAQP's
         # u(k) by up to 2.3e-4. Restarted Broyden with memory 100 (SuperSCS's documented
-        # direction), at scale 5: 2 in 26000 such problems stopped (they need up to 10000
-        # iterations), median 260 iterations against 450, u(k) within 2.2e-5 of DAQP's
-        # (with the epigraph fix of solvers/opti.py). Memory 30 or 50: 11 and 4 in 20000.
+        # direction), at scale 5: median 260 iterations against 450, u(k) within 2.2e-5 of
+        # DAQP's (with the epigraph fix of solvers/opti.py); 2 in 26000 took more than 5000
+        # (at most 7559 of 20000), so max_iters is 10000, which only problems that never
+        # converge reach (a third of those with an active slack, whose failing steps take
+        # twice as long then). Memory 30 or 50 stopped 11 and 4 in 20000 at 5000.
         opti_options=_frozen({"superscs.eps": 1e-6, "superscs.verbose": 0,
-                              "superscs.max_iters": 5000,
+                              "superscs.max_iters": 10000,
                               "superscs.direction": "restarted_broyden",
                               "superscs.memory": 100, "superscs.scale": 5.0})),
     SolverInfo(
