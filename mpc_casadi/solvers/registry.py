@@ -115,8 +115,21 @@ SOLVERS: Mapping[str, SolverInfo] = _frozen({s.name: s for s in (
         exact_with_active_slack=False),
     SolverInfo(
         "superscs", Kind.SOC, ("opti",),
+        # The wheel's SuperSCS 1.3.3 accelerates by default with Anderson, memory 5, at
+        # scale 1. With wheel-speed and acceleration bounds active (and s >= 0 active with a
+        # zero multiplier) its fixed-point residual stayed flat for thousands of iterations
+        # (15000-20000 before it converged, seen): 1 in 100 random problems without an
+        # active slack stopped at max_iters ("unknown"), and "solved" ones missed DAQP's
+        # u(k) by up to 2.3e-4. Restarted Broyden with memory 100 (SuperSCS's documented
+        # direction), at scale 5: median 260 iterations against 450, u(k) within 2.2e-5 of
+        # DAQP's (with the epigraph fix of solvers/opti.py); 2 in 26000 took more than 5000
+        # (at most 7559 of 20000), so max_iters is 10000, which only problems that never
+        # converge reach (a third of those with an active slack, whose failing steps take
+        # twice as long then). Memory 30 or 50 stopped 11 and 4 in 20000 at 5000.
         opti_options=_frozen({"superscs.eps": 1e-6, "superscs.verbose": 0,
-                              "superscs.max_iters": 5000})),
+                              "superscs.max_iters": 10000,
+                              "superscs.direction": "restarted_broyden",
+                              "superscs.memory": 100, "superscs.scale": 5.0})),
     SolverInfo(
         "ipopt", Kind.NLP, ("opti",),
         opti_options=_frozen({"ipopt.print_level": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-9})),
