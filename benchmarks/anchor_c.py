@@ -23,10 +23,10 @@ import numpy as np
 
 from benchmarks.anchor_generator import scene
 from mpc_casadi.anchor import AnchorParams, modify_trajectory
+from mpc_casadi.anchor.algorithm import AVOIDANCE_POINTS
 from mpc_casadi.codegen.anchor import compiled_anchor_generator
 
-POINTS = ("reference_point", "anchor_point", "start_point", "finish_point", "merging_point",
-          "corners")
+POINTS = (*AVOIDANCE_POINTS, "corners")
 
 
 def decisions(res) -> tuple:

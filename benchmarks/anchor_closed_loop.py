@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.anchor_c import decisions
 from mpc_casadi.anchor import loop as anchor_loop
 from mpc_casadi.anchor import modify_trajectory
 from mpc_casadi.campaign.spec import load_campaign
@@ -70,10 +71,6 @@ def stats(ms: np.ndarray) -> str:
     verdict = "under" if p99 < TARGET_P99_MS else "OVER"
     return (f"median {np.median(ms):.3f} ms  p99 {p99:.3f} ms  max {ms.max():.3f} ms  "
             f"(p99 {verdict} the {TARGET_P99_MS:g} ms target)")
-
-
-def decisions(res) -> tuple:
-    return res.stop, res.rejected, res.avoided, len(res.t_new), len(res.t_ref)
 
 
 def main() -> None:

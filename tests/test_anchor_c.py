@@ -27,6 +27,13 @@ def generator(tmp_path_factory):
                                              notify=lambda _: None)
 
 
+def c_step_scenario():
+    """Thesis 5.6 with ``controller.step: c``."""
+    scenario = load_scenario("scenarios/thesis_5_6_fast_crossing.yaml")
+    return dataclasses.replace(
+        scenario, controller=dataclasses.replace(scenario.controller, step="c"))
+
+
 def assert_same(c: AnchorResult, py: AnchorResult) -> None:
     """Bit for bit: the C does the Python's arithmetic in its order, without fused
     multiply-adds, and NumPy's pairwise sums as NumPy does them."""
@@ -102,9 +109,7 @@ def test_the_library_is_built_once_and_reused(tmp_path):
 
 def test_without_a_compiler_the_python_generator_runs_and_says_why(tmp_path, monkeypatch):
     monkeypatch.setenv("CC", "no-such-compiler-here")
-    scenario = load_scenario("scenarios/thesis_5_6_fast_crossing.yaml")
-    scenario = dataclasses.replace(
-        scenario, controller=dataclasses.replace(scenario.controller, step="c"))
+    scenario = c_step_scenario()
     lines: list[str] = []
     assert adapters.anchor_generator(scenario, tmp_path, lines.append) is modify_trajectory
     assert lines == ["compiled anchor-point generator unavailable: no C compiler found "
@@ -160,9 +165,7 @@ def test_the_documented_c_program_builds_from_the_generated_folder_and_agrees(tm
 
 def test_an_unwritable_cache_folder_says_so_in_one_line_and_the_python_generator_runs(
         tmp_path):
-    scenario = load_scenario("scenarios/thesis_5_6_fast_crossing.yaml")
-    scenario = dataclasses.replace(
-        scenario, controller=dataclasses.replace(scenario.controller, step="c"))
+    scenario = c_step_scenario()
     blocked = tmp_path / "a-file"
     blocked.write_text("")  # a file where the cache folder should be
     lines: list[str] = []

@@ -95,6 +95,11 @@ class AnchorParams:
         return self.speed * self.tau
 
 
+#: The points of an :class:`Avoidance`, each (2,), in the order the run's log keeps them.
+AVOIDANCE_POINTS = ("reference_point", "anchor_point", "start_point", "finish_point",
+                    "merging_point")
+
+
 @dataclass(frozen=True, kw_only=True)
 class Avoidance:
     """One obstacle avoided in T_new (one pass of lines 5-12)."""

@@ -15,7 +15,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .algorithm import AnchorParams, AnchorResult, modify_trajectory, shift, window
+from .algorithm import (
+    AVOIDANCE_POINTS,
+    AnchorParams,
+    AnchorResult,
+    modify_trajectory,
+    shift,
+    window,
+)
 
 #: Samples of T_new and T_ref kept in the log per step (60 s at tau = 0.2 s).
 LOG_SAMPLES = 300
@@ -28,17 +35,14 @@ def _padded_trajectory(traj: np.ndarray, length: int) -> np.ndarray:
     return np.concatenate([traj, np.repeat(traj[-1:], length - len(traj), axis=0)])
 
 
-#: The points of each avoidance kept in the record, ``length`` slots each.
-POINTS = ("reference_point", "anchor_point", "start_point", "finish_point", "merging_point")
-
-
 def _padded_points(res: AnchorResult, length: int) -> dict[str, np.ndarray]:
-    """Each of :data:`POINTS` of the avoidances (length, 2), NaN in unused slots."""
-    out = np.full((len(POINTS), length, 2), np.nan)
+    """Each of the avoidances' points (``AVOIDANCE_POINTS``) in ``length`` slots (length, 2),
+    NaN in unused slots."""
+    out = np.full((len(AVOIDANCE_POINTS), length, 2), np.nan)
     for i, a in enumerate(res.avoidances[:length]):  # a few: a loop beats stacking arrays
-        for k, name in enumerate(POINTS):
+        for k, name in enumerate(AVOIDANCE_POINTS):
             out[k, i] = getattr(a, name)
-    return dict(zip(POINTS, out, strict=True))
+    return dict(zip(AVOIDANCE_POINTS, out, strict=True))
 
 
 @dataclass(frozen=True)

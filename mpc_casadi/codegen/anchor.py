@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..anchor.algorithm import (
+    AVOIDANCE_POINTS,
     AnchorParams,
     AnchorResult,
     Avoidance,
@@ -246,24 +247,19 @@ class _Buffer:
         return self.address
 
 
-_POINTS = ("reference_point", "anchor_point", "start_point", "finish_point", "merging_point")
-
-
 def _avoidances(rows: np.ndarray) -> tuple[Avoidance, ...]:
     """The ``anchor_avoidance`` records of the structured view of the C's array, copied
     out column by column (fewer calls than record by record)."""
     if len(rows) == 0:
         return ()
-    points = [rows[name].copy() for name in _POINTS]
+    points = {name: rows[name].copy() for name in AVOIDANCE_POINTS}
     corners = rows["corners"].reshape(len(rows), -1, 2).copy()
     ints = zip(*(rows[name].tolist() for name in ("obstacle", "n_corners", "k_c", "n_c",
                                                     "kind", "ref_index")), strict=True)
     floats = zip(rows["t_c"].tolist(), rows["v_r"].tolist(), strict=True)
     return tuple(
-        Avoidance(obstacle=j, reference_point=points[0][i], anchor_point=points[1][i],
-                  start_point=points[2][i], finish_point=points[3][i],
-                  merging_point=points[4][i], corners=corners[i, :n_corners], k_c=k_c,
-                  n_c=n_c, t_c=t_c, v_r=v_r, kind=KINDS[kind],
-                  ref_index=ref if ref >= 0 else None)
+        Avoidance(obstacle=j, **{name: column[i] for name, column in points.items()},
+                  corners=corners[i, :n_corners], k_c=k_c, n_c=n_c, t_c=t_c, v_r=v_r,
+                  kind=KINDS[kind], ref_index=ref if ref >= 0 else None)
         for i, ((j, n_corners, k_c, n_c, kind, ref), (t_c, v_r)) in enumerate(
             zip(ints, floats, strict=True)))
