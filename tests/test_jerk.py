@@ -190,6 +190,8 @@ def test_without_the_bound_the_crossing_is_todays():
     """``jerk_limit: null`` is today's controller: the crossing's time and its peak jerk
     of 5 m/s^3 (a_max reversed within a step), beyond the default bound."""
     sc = scenario_with(SCENARIOS / "thesis_5_5_crossing.yaml", jerk_limit=None)
+    sc = replace(sc, avoidance=replace(sc.avoidance, proximity_speed=replace(
+        sc.avoidance.proximity_speed, enabled=False)))  # nor slower past people
     assert not adapters.structure(sc).jerk_constraints
     s = summarize(run(sc, adapters.build_controller(sc, notify=lambda _: None)))
     time, clearance, peak = BEFORE["thesis_5_5_crossing"]

@@ -18,7 +18,7 @@ from dataclasses import fields
 from functools import cache
 from pathlib import Path
 
-from ..perception.social import INTIMATE_ZONE
+from ..perception.social import CREEP_SPEED, INTIMATE_ZONE, PERSONAL_ZONE
 from ..problem.parameters import parameter_layout, parameter_size
 from ..problem.structure import MpcSettings, MpcStructure
 from .templates import render, text
@@ -80,7 +80,8 @@ def readme(structure: MpcStructure, sources: tuple[str, ...], link: str) -> str:
                     fallback_steps=5, position_constraints=1, margins_yield=1,
                     acceleration_limit=1, jerk_limit=int(structure.jerk_constraints), turn=1,
                     turn_start=math.radians(110.0), turn_stop=math.radians(30.0),
-                    turn_rate=0.8, turn_lookahead=0.5, person_clearance=INTIMATE_ZONE)
+                    turn_rate=0.8, turn_lookahead=0.5, person_clearance=INTIMATE_ZONE,
+                    proximity=1, proximity_zone=PERSONAL_ZONE, proximity_min_speed=CREEP_SPEED)
     items = [f".{k} = {v!r}" for k, v in defaults.items()]
     init = ",\n".join("      " + ", ".join(items[i:i + 4]) for i in range(0, len(items), 4))
     init = "\n" + init + "\n  "
@@ -94,7 +95,8 @@ STEP_SETTINGS = (("robot_radius", _D), ("safety_distance", _D), ("fallback_steps
                  ("position_constraints", _I), ("margins_yield", _I),
                  ("acceleration_limit", _I), ("jerk_limit", _I), ("turn", _I), ("turn_start", _D),
                  ("turn_stop", _D), ("turn_rate", _D), ("turn_lookahead", _D),
-                 ("person_clearance", _D))
+                 ("person_clearance", _D), ("proximity", _I), ("proximity_zone", _D),
+                 ("proximity_min_speed", _D))
 
 
 @cache

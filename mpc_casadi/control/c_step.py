@@ -116,6 +116,10 @@ class CController:
         c.robot_radius, c.safety_distance = py.planes.robot_radius, py.planes.margin
         c.fallback_steps, c.position_constraints = py.fallback_steps, py.use_position_constraints
         c.margins_yield, c.person_clearance = py.planes.margins_yield, py.planes.person_clearance
+        law = py.proximity_speed
+        c.proximity = law is not None
+        if law is not None:
+            c.proximity_zone, c.proximity_min_speed = law.zone, law.min_speed
         c.acceleration_limit = int(py.structure.acceleration_constraints)
         c.jerk_limit = int(py.structure.jerk_constraints)
         c.turn = py.turn is not None

@@ -22,7 +22,7 @@ from ..base.model import point_to_wheels, predict_headings, wheel_matrix
 from ..perception.social import PersonalSpace
 from ..problem import velocity
 from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
-from . import constraints
+from . import constraints, proximity
 from .backends import MpcBackend
 from .recovery import brake_inputs, clearance, escape_inputs, path_of, speed_rows_hold
 from .turning import DEFAULT_TURN, TurnParams, heading_error, is_turning, turn_window, turns
@@ -115,7 +115,8 @@ class Controller:
                  personal_space: PersonalSpace | None = None,
                  turn: TurnParams | None = DEFAULT_TURN, margins_yield: bool = True,
                  predict_obstacles: bool = True,
-                 person_clearance: float = constraints.PERSON_CLEARANCE):
+                 person_clearance: float = constraints.PERSON_CLEARANCE,
+                 proximity_speed: proximity.ProximitySpeed | None = None):
         """``backend`` solves the MPC (:func:`~mpc_casadi.control.backends.make_backend`);
         robot_radius and safety_distance [m]; fallback_steps: failed solves in a row that
         reuse the previous plan before braking; ``personal_space``: socially-compliant
@@ -124,13 +125,15 @@ class Controller:
         margins of walls and standing people yield to the reference
         (:func:`~mpc_casadi.control.constraints.yielded_margin`), a person's no lower than
         ``person_clearance`` [m]; ``predict_obstacles``: see
-        :class:`.constraints.ConstraintParams`."""
+        :class:`.constraints.ConstraintParams`; ``proximity_speed``: slower past people
+        (:mod:`.proximity`; None: no such law)."""
         self.structure = structure
         self.settings = settings
         self.backend = backend
         self.fallback_steps = fallback_steps
         self.use_position_constraints = use_position_constraints
         self.turn = turn
+        self.proximity_speed = proximity_speed
         self.planes = constraints.ConstraintParams(
             n_slots=structure.n_slots, horizon=structure.horizon, tau=settings.tau,
             robot_radius=robot_radius, epsilon=settings.epsilon, margin=safety_distance,
@@ -162,7 +165,8 @@ class Controller:
             obstacles, segments = np.zeros((0, 5)), np.zeros((0, 2, 2))
         planes = constraints.assemble(self.planes, predicted, obstacles, segments, ref)
         data = StepData(np.asarray(xi0, float), np.asarray(ref, float), theta, state.u_last,
-                        planes.h, planes.l, planes.dl, state.u_before)
+                        planes.h, planes.l, planes.dl, state.u_before,
+                        *self._speed_limits(predicted, theta, obstacles, state))
         result, outcome, turning = None, Outcome.SOLVED, False
         if turn_ref is not None:
             turned = self._solve(replace(data, ref=turn_ref))
@@ -204,10 +208,37 @@ class Controller:
         else:
             plan = brake_inputs(state.u_last, st.du_max, n)
             u, outcome, failures = plan[0], Outcome.BRAKE, state.failures + 1
-        u, conflict = self._limit(u, state.u_last, pose[2], state.u_before)
+        approach = proximity.approach_rows(
+            self.proximity_speed, pose[:2], pose[2], obstacles, st.tau,
+            self.planes.robot_radius, self._v_top, self.planes.predict_obstacles)
+        u, conflict = self._limit(u, state.u_last, pose[2], state.u_before, approach)
         out = StepOutput(u, self._wheels(u, pose[2]), outcome, result, planes, predicted,
                          turning, conflict)
         return out, ControllerState(plan, u, failures, turning, blocked, state.u_last)
+
+    @property
+    def _v_top(self) -> float:
+        """The axle's top speed on the wheels [m/s], where the proximity law starts."""
+        return self.settings.wheel_radius * self.settings.omega_max
+
+    def _speed_limits(self, predicted: np.ndarray, theta: np.ndarray,
+                      obstacles: np.ndarray, state: ControllerState
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """The bounds (N,) [m/s] on the axle's speed ahead and back of the velocity rows
+        (:func:`.proximity.speed_limits`)."""
+        law, st = self.proximity_speed, self.settings
+        if law is None:
+            free = np.full(len(theta), proximity.NO_LIMIT)
+            return free, free
+        axle = proximity.axle_positions(predicted, theta, st.epsilon)
+        ahead, behind = proximity.stage_gaps(axle, theta, obstacles, st.tau,
+                                             self.planes.robot_radius,
+                                             self.planes.predict_obstacles)
+        floor = proximity.braking_floor(
+            state.u_last, state.u_before, len(theta), st.du_max,
+            st.ddu_max if self.structure.jerk_constraints else None)
+        return (proximity.speed_limits(law, ahead, self._v_top, floor),
+                proximity.speed_limits(law, behind, self._v_top, floor))
 
     def _clearance(self, path: np.ndarray, obstacles: np.ndarray, segments: np.ndarray
                    ) -> float:
@@ -251,7 +282,8 @@ class Controller:
                 and np.all(np.isfinite(r.slack))):
             return False
         if s.linear_velocity and not speed_rows_hold(
-                r.u, data.theta, st, CHECK_TOL * max(1.0, st.omega_max), CHECK_TOL):
+                r.u, data.theta, st, CHECK_TOL * max(1.0, st.omega_max), CHECK_TOL,
+                data.v_forward, data.v_backward):
             return False
         if s.quadratic_velocity and np.any(np.linalg.norm(r.u, axis=1) > st.v_max * (1 + 1e-5)):
             return False
@@ -272,7 +304,9 @@ class Controller:
         return bool(np.all(r.slack >= -CHECK_TOL) and np.all(r.slack <= 1 + CHECK_TOL))
 
     def _limit(self, u: np.ndarray, u_last: np.ndarray, theta: float,
-               u_last2: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
+               u_last2: np.ndarray | None = None,
+               approach: tuple[np.ndarray, np.ndarray] | None = None
+               ) -> tuple[np.ndarray, bool]:
         """The point closest to u that meets the wheel limits and the reverse-speed limit at
         heading theta and, when the structure has acceleration constraints, the
         acceleration box around u_last, and with jerk constraints the jerk box
@@ -283,7 +317,9 @@ class Controller:
         (hardware first; the wheel set is symmetric about zero, so scaling never leaves
         it, nor the reverse limit). Returns (command, whether it came to that). When the
         QP had no wheel-speed rows, u is first scaled along its direction into the wheel
-        limits."""
+        limits. ``approach``: rows and bounds of the proximity law on the speed towards
+        each person (:func:`.proximity.approach_rows`), each bound raised to what the
+        acceleration and jerk boxes reach, and left out when nothing meets them all."""
         st = self.settings
         u = np.where(np.isfinite(u), u, u_last)
         a = wheel_matrix(theta, st.epsilon, st.wheel_radius, st.wheel_distance)
@@ -302,11 +338,25 @@ class Controller:
         if self.structure.acceleration_constraints:  # off: the wheels alone (thesis Fig. 5.8)
             rows = np.vstack([rows, eye, -eye])
             rhs = np.concatenate([rhs, u_last + st.du_max, st.du_max - u_last])
+        lo, hi = np.full(2, -np.inf), np.full(2, np.inf)  # the boxes' intersection
+        if self.structure.acceleration_constraints:
+            lo, hi = u_last - st.du_max, u_last + st.du_max
         if self.structure.jerk_constraints:
             trend = 2 * u_last - (u_last if u_last2 is None else u_last2)
             rows = np.vstack([rows, eye, -eye])
             rhs = np.concatenate([rhs, trend + st.ddu_max, st.ddu_max - trend])
-        closest = project_onto_polygon(u, rows, rhs)
+            lo, hi = np.maximum(lo, trend - st.ddu_max), np.minimum(hi, trend + st.ddu_max)
+        closest = None
+        if approach is not None and len(approach[0]):
+            near, allowed = approach
+            if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
+                # the least speed towards each person that the boxes allow
+                reach = np.sum(np.where(near > 0, near * lo, near * hi), axis=1)
+                allowed = np.maximum(allowed, reach + CHECK_TOL)
+            closest = project_onto_polygon(u, np.vstack([rows, near]),
+                                           np.concatenate([rhs, allowed]))
+        if closest is None:
+            closest = project_onto_polygon(u, rows, rhs)
         if closest is not None:
             return closest, False
         excess = float(backward[0] @ u) - st.v_reverse

@@ -54,14 +54,21 @@ def _toward(u_last: np.ndarray, target: np.ndarray, du_max: float, horizon: int
 
 
 def speed_rows_hold(u: np.ndarray, theta: np.ndarray, st: MpcSettings,
-                    wheel_tol: float = 1e-9, reverse_tol: float = 1e-9) -> bool:
+                    wheel_tol: float = 1e-9, reverse_tol: float = 1e-9,
+                    v_forward: np.ndarray | None = None,
+                    v_backward: np.ndarray | None = None) -> bool:
     """Inputs (N, 2) within the wheel-speed and reverse limits at the predicted headings
-    (N,): the QP's own linear velocity rows (problem/parameters.py), to the tolerances."""
+    (N,), and the axle's speed within ``v_forward`` ahead and ``v_backward`` back (N,)
+    [m/s] when given: the QP's own linear velocity rows (problem/parameters.py), to the
+    tolerances."""
     w = np.einsum("nij,nj->ni", wheel_matrix(theta, st.epsilon, st.wheel_radius,
                                              st.wheel_distance), u)
     forward = np.cos(theta) * u[:, 0] + np.sin(theta) * u[:, 1]
+    back = st.v_reverse if v_backward is None else np.minimum(st.v_reverse, v_backward)
+    ahead = np.inf if v_forward is None else v_forward
     return bool(np.all(w <= st.omega_max + wheel_tol) and np.all(w >= st.omega_min - wheel_tol)
-                and np.all(forward >= -st.v_reverse - reverse_tol))
+                and np.all(forward >= -back - reverse_tol)
+                and np.all(forward <= ahead + reverse_tol))
 
 
 def clearance(path: np.ndarray, obstacles: np.ndarray, segments: np.ndarray, tau: float,

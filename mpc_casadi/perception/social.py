@@ -28,6 +28,9 @@ import numpy as np
 #: personal one friends.
 INTIMATE_ZONE = 0.45
 PERSONAL_ZONE = 1.2
+#: The speed a robot may keep in contact with a person [m/s]: a creep, a tenth of walking
+#: pace (control/proximity.py).
+CREEP_SPEED = 0.05
 #: Value of the personal-space function on its boundary (Eq. 3.88).
 BOUNDARY_VALUE = 0.01
 #: Below this speed a pedestrian's heading is unknown: it is taken as facing the robot [m/s].

@@ -23,7 +23,9 @@ def parameter_layout(structure: MpcStructure) -> dict[str, tuple[int, tuple[int,
     n, m = structure.horizon, structure.n_slots
     shapes: dict[str, tuple[int, ...]] = {f.name: () for f in fields(MpcSettings)}
     shapes.update(
-        xi0=(2,), ref=(n + 1, 2), theta=(n,), u_last=(2,), u_last2=(2,), h=(m, n + 1, 2),
+        xi0=(2,), ref=(n + 1, 2), theta=(n,), u_last=(2,), u_last2=(2,), v_forward=(n,),
+        v_backward=(n,),
+        h=(m, n + 1, 2),
         l=(m, n + 1), dl=(m, n + 1),
     )
     layout, offset = {}, 0
@@ -93,11 +95,16 @@ def linear_velocity_rows(P: dict, i: int, big=ca.inf):
     """The linear velocity family at stage i as ``(A, lo, hi)`` with lo <= A u(k+i) <= hi:
     both wheel speeds within their bounds (Eq. 3.55-3.58), and the axle's forward speed
     v = cos(theta) vPx + sin(theta) vPy (Eq. 3.50) at least -v_reverse; theta = theta(k+i)
-    predicted. ``big`` stands in for "no upper bound" where a solver wants a number."""
+    predicted. With ``v_forward`` and ``v_backward`` blocks, -v_backward(i) <= v <=
+    v_forward(i) too (control/proximity.py). ``big`` stands in for "no upper bound"
+    where a solver wants a number."""
     theta = P["theta"][i]
     a = ca.vertcat(wheel_matrix_symbolic(theta, P["epsilon"], P["wheel_radius"],
                                          P["wheel_distance"]),
                    ca.horzcat(ca.cos(theta), ca.sin(theta)))
-    lo = ca.vertcat(P["omega_min"], P["omega_min"], -P["v_reverse"])
-    hi = ca.vertcat(P["omega_max"], P["omega_max"], big)
+    back, ahead = P["v_reverse"], big
+    if "v_forward" in P:
+        back, ahead = ca.fmin(back, P["v_backward"][i]), ca.fmin(big, P["v_forward"][i])
+    lo = ca.vertcat(P["omega_min"], P["omega_min"], -back)
+    hi = ca.vertcat(P["omega_max"], P["omega_max"], ahead)
     return a, lo, hi

@@ -28,6 +28,10 @@ Layout = Literal["auto", "opti", "positions", "condensed", "sparse", "ocp"]
 form (:mod:`mpc_casadi.solvers.opti`); ``positions``, ``condensed``, ``sparse``, ``ocp``
 the low-level forms of :mod:`mpc_casadi.solvers`; ``auto`` the solver's default."""
 
+#: The per-stage speed bound that binds nothing [m/s]: far above any wheel's, and finite,
+#: as the compiled solvers want their bounds.
+NO_SPEED_LIMIT = 1e3
+
 
 @dataclass(frozen=True)
 class MpcStructure:
@@ -124,10 +128,19 @@ class StepData:
     u_last2: np.ndarray | None = None
     """Input applied two steps before (2,) [m/s], for the jerk rows; None is taken as
     ``u_last`` (no acceleration before the step)."""
+    v_forward: np.ndarray | None = None
+    """Largest forward speed of the axle at each stage (N,) [m/s], for the linear velocity
+    rows (control/proximity.py: slower past people); None is :data:`NO_SPEED_LIMIT`."""
+    v_backward: np.ndarray | None = None
+    """Largest backward speed of the axle at each stage (N,) [m/s], beside ``v_reverse``;
+    None is :data:`NO_SPEED_LIMIT`."""
 
     def __post_init__(self) -> None:
         if self.u_last2 is None:
             object.__setattr__(self, "u_last2", self.u_last)
+        for name in ("v_forward", "v_backward"):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, np.full(len(self.theta), NO_SPEED_LIMIT))
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from ..codegen.anchor import compiled_anchor_generator
 from ..control.backends import MpcBackend, make_backend, stderr_line
 from ..control.c_step import CController, c_step_or_python
 from ..control.controller import Controller
+from ..control.proximity import ProximitySpeed
 from ..perception import laser, pipeline, segmentation, tracking
 from ..perception.social import PersonalSpace
 from ..problem.structure import MpcSettings, MpcStructure
@@ -61,6 +62,12 @@ def personal_space(scenario: Scenario) -> PersonalSpace | None:
     if a.position_constraints != "social":
         return None
     return PersonalSpace(passing_side=a.passing_side)
+
+
+def proximity_speed(scenario: Scenario) -> ProximitySpeed | None:
+    """The proximity speed law a scenario asks for (``avoidance.proximity_speed``), or None."""
+    c = scenario.avoidance.proximity_speed
+    return ProximitySpeed(c.zone, c.min_speed) if c.enabled else None
 
 
 def laser_spec(scenario: Scenario, exact: bool = False) -> laser.LaserSpec:
@@ -156,6 +163,7 @@ def build_controller(scenario: Scenario, backend: MpcBackend | None = None,
         personal_space=personal_space(scenario),
         margins_yield=scenario.avoidance.margins_yield,
         person_clearance=scenario.avoidance.person_clearance,
+        proximity_speed=proximity_speed(scenario),
         predict_obstacles=scenario.avoidance.obstacle_prediction == "constant_velocity")
     if c.step != "c":
         return python

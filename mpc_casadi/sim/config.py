@@ -24,7 +24,7 @@ from pydantic import AfterValidator, ConfigDict, Field, TypeAdapter, ValidationE
 from pydantic.dataclasses import dataclass
 
 from ..base.errors import UserError, short_path
-from ..perception.social import INTIMATE_ZONE
+from ..perception.social import CREEP_SPEED, INTIMATE_ZONE, PERSONAL_ZONE
 from . import scenario_file
 from .controller_config import (  # noqa: F401  (re-exported: the scenario's sections)
     JERK_LIMIT,
@@ -111,6 +111,22 @@ class RobotConfig:
 
 
 @dataclass(config=_STRICT)
+class ProximitySpeedConfig:
+    """Slower past people: the axle's speed falls with the gap to the nearest person
+    (control/proximity.py, docs/algorithm.md, "Slower past people")."""
+
+    enabled: bool = True
+    """False: no such law, the thesis's controller."""
+    zone: Annotated[float, Field(ge=0.1, le=5.0)] = PERSONAL_ZONE
+    """Gap between the bodies below which the speed falls [m], within [0.1, 5]: 1.2 m is
+    Hall's personal zone; below 0.1 m the law would act only in contact, and beyond 5 m
+    the chair would crawl across every busy plaza."""
+    min_speed: Annotated[float, Field(ge=0.01, le=0.3)] = CREEP_SPEED
+    """Speed allowed at contact [m/s], within [0.01, 0.3]: above zero so the chair can
+    always creep out of a jam, and at most a slow stroll, or nothing slows."""
+
+
+@dataclass(config=_STRICT)
 class AvoidanceConfig:
     """Obstacle avoidance."""
 
@@ -138,6 +154,8 @@ class AvoidanceConfig:
     passing_side: PassingSide = "left"
     """``social`` only: the side of a pedestrian robots pass on, which gets the narrow
     personal-space limit (thesis: ``left``, d_s = 0.5 m against d_l = 0.8 m)."""
+    proximity_speed: ProximitySpeedConfig = field(default_factory=ProximitySpeedConfig)
+    """Slower past people (:class:`ProximitySpeedConfig`)."""
     obstacle_prediction: ObstaclePrediction = "constant_velocity"
     """Where the position constraints place a pedestrian at stage i: ``constant_velocity``
     predicts it (Eq. 4.3); ``held`` keeps it where it is measured for every stage, as

@@ -77,8 +77,7 @@ class OptiMpc:
             opti.subject_to(X[:, i + 1] == X[:, i] + P["tau"] * U[:, i])
             if structure.linear_velocity:
                 a, lo, hi = linear_velocity_rows(P, i)
-                opti.subject_to(opti.bounded(lo[:2], a[:2, :] @ U[:, i], hi[:2]))
-                opti.subject_to(a[2, :] @ U[:, i] >= lo[2])
+                opti.subject_to(opti.bounded(lo, a @ U[:, i], hi))
             if structure.quadratic_velocity and conic:  # a second-order cone (Eq. 3.45)
                 opti.subject_to(ca.norm_2(U[:, i]) <= P["v_max"])
             elif structure.quadratic_velocity:  # Eq. 3.48, smooth for NLP solvers

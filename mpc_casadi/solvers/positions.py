@@ -94,14 +94,15 @@ class PositionsProblem:
             start, width = len(shift), rows[0].numel()
             for i, row in enumerate(rows):
                 g.append(row)
-                lbg.append(lo)
+                lbg.append(lo[i] if isinstance(lo, list) else lo)
                 ubg.append(hi[i] if isinstance(hi, list) else hi)
                 nxt = min(i + 1, len(rows) - 1)
                 shift.extend(range(start + nxt * width, start + (nxt + 1) * width))
 
         if structure.linear_velocity:
             speed = [linear_velocity_rows(P, i, BIG) for i in range(n)]
-            family([a @ u[i] for i, (a, _, _) in enumerate(speed)], speed[0][1], speed[0][2])
+            family([a @ u[i] for i, (a, _, _) in enumerate(speed)],
+                   [lo for _, lo, _ in speed], [hi for _, _, hi in speed])
         if structure.acceleration_constraints:
             family([u[i] - (P["u_last"] if i == 0 else u[i - 1]) for i in range(n)],
                    ca.repmat(-P["du_max"], 2, 1), ca.repmat(P["du_max"], 2, 1))

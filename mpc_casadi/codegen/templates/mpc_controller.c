@@ -30,8 +30,13 @@ static const double YIELD_SPEED = 0.2;  /* constraints.py */
 static const double YIELD_CLEARANCE = 0.1;
 static const double REACH_TOL = 1e-6;
 static const double PREFER_BRAKING = 1e-3; /* recovery.py */
+static const double NO_SPEED_LIMIT = 1e3;  /* problem/structure.py */
+static const double BRAKE_SHARE = 0.9;     /* proximity.py */
+static const double MIN_ROW = 1e-6;
+#define MAX_APPROACH 8
 #define DIRECTIONS 16
-#define MAX_ROWS 13 /* the limiter's: wheels 4, reverse 1, acceleration 4, jerk 4 */
+/* the limiter's: wheels 4, reverse 1, acceleration 4, jerk 4, towards people */
+#define MAX_ROWS (13 + MAX_APPROACH)
 
 typedef struct { /* a solver's answer (StepResult) */
   double u[N][2], xi[N + 1][2], slack[M + 1];
@@ -103,9 +108,10 @@ static void toward(const double* u_last, const double* target, double du, double
     for (int d = 0; d < 2; d++) out[i][d] = u[d] = u[d] + clip(target[d] - u[d], -du, du);
 }
 
-/* recovery.py: speed_rows_hold */
+/* recovery.py: speed_rows_hold (v_forward, v_backward both given or both NULL) */
 static int speed_rows_hold(const double u[N][2], const double* theta, const mpc_settings* s,
-                           double wheel_tol, double reverse_tol) {
+                           double wheel_tol, double reverse_tol, const double* v_forward,
+                           const double* v_backward) {
   for (int i = 0; i < N; i++) {
     double a[2][2];
     wheel_matrix(theta[i], s, a);
@@ -114,7 +120,9 @@ static int speed_rows_hold(const double u[N][2], const double* theta, const mpc_
       if (!(w <= s->omega_max + wheel_tol) || !(w >= s->omega_min - wheel_tol)) return 0;
     }
     const double forward = cos(theta[i]) * u[i][0] + sin(theta[i]) * u[i][1];
-    if (!(forward >= -s->v_reverse - reverse_tol)) return 0;
+    const double back = v_backward ? fmin(s->v_reverse, v_backward[i]) : s->v_reverse;
+    if (!(forward >= -back - reverse_tol)) return 0;
+    if (v_forward && !(forward <= v_forward[i] + reverse_tol)) return 0;
   }
   return 1;
 }
@@ -325,11 +333,95 @@ static void escape_inputs(const mpc_inputs* in, int n_obs, int n_walls, const do
     const double phi = 2 * M_PI * k / DIRECTIONS;
     const double target[2] = {s->v_max * cos(phi), s->v_max * sin(phi)};
     toward(u_last, target, s->du_max, u);
-    if (!speed_rows_hold(u, theta, s, 1e-9, 1e-9)) continue;
+    if (!speed_rows_hold(u, theta, s, 1e-9, 1e-9, NULL, NULL)) continue;
     path_of(in->xi0, u, s->tau, path);
     const double score = clearance(path, in, n_obs, n_walls, s);
     if (score > best_score) { memcpy(best, u, sizeof(u)); best_score = score; }
   }
+}
+
+/* proximity.py: ProximitySpeed.speed, with v_top the axle's top speed on the wheels */
+static double proximity_speed(const mpc_settings* s, double gap) {
+  const double v_top = s->wheel_radius * s->omega_max;
+  const double share = clip(gap / s->proximity_zone, 0.0, 1.0);
+  return s->proximity_min_speed + (v_top - s->proximity_min_speed) * share;
+}
+
+static int is_person(const double* o) { return finite_row(o, 5) && o[4] >= 0; }
+
+/* proximity.py: axle_positions, stage_gaps, braking_floor, speed_limits
+ * (controller.py: Controller._speed_limits): bounds on the axle's speed ahead and back */
+static void speed_limits(const mpc_settings* s, const double xi[N + 1][2], const double* theta,
+                         const mpc_inputs* in, int n_obs, const double* u_last,
+                         const double* u_last2, double* ahead, double* back) {
+  if (!s->proximity) { fill(ahead, N, NO_SPEED_LIMIT); fill(back, N, NO_SPEED_LIMIT); return; }
+  double axle[N + 1][2];
+  for (int i = 0; i <= N; i++) {
+    const double th = theta[i < N ? i : N - 1];
+    axle[i][0] = xi[i][0] - s->epsilon * cos(th);
+    axle[i][1] = xi[i][1] - s->epsilon * sin(th);
+  }
+  double gap_ahead[N], gap_back[N];
+  fill(gap_ahead, N, INFINITY);
+  fill(gap_back, N, INFINITY);
+  for (int j = 0; j < n_obs; j++) {
+    const double* o = in->obstacles[j];
+    if (!is_person(o)) continue;
+    double gap[N + 1], lx[N + 1], ly[N + 1];
+    for (int i = 0; i <= N; i++) {
+      const double t = s->tau * i;
+      lx[i] = o[0] + t * o[2] - axle[i][0];
+      ly[i] = o[1] + t * o[3] - axle[i][1];
+      gap[i] = sqrt(lx[i] * lx[i] + ly[i] * ly[i]) - o[4] - s->robot_radius;
+    }
+    for (int i = 0; i < N; i++) {
+      const double over = fmin(gap[i], gap[i + 1]);
+      if (lx[i] * cos(theta[i]) + ly[i] * sin(theta[i]) < 0) gap_back[i] = fmin(gap_back[i], over);
+      else gap_ahead[i] = fmin(gap_ahead[i], over);
+    }
+  }
+  double speed = hypot(u_last[0], u_last[1]);
+  double rate = speed - hypot(u_last2[0], u_last2[1]);
+  for (int i = 0; i < N; i++) {
+    rate = s->jerk_limit ? fmax(rate - BRAKE_SHARE * s->ddu_max, -BRAKE_SHARE * s->du_max)
+                         : -BRAKE_SHARE * s->du_max;
+    speed = fmax(speed + rate, 0.0);
+    ahead[i] = fmax(proximity_speed(s, gap_ahead[i]), speed);
+    back[i] = fmax(proximity_speed(s, gap_back[i]), speed);
+  }
+}
+
+/* proximity.py: approach_rows, the nearest MAX_APPROACH in order of their gap */
+static int approach_rows(const mpc_settings* s, const mpc_inputs* in, int n_obs,
+                         double rows[][2], double* rhs) {
+  if (!s->proximity) return 0;
+  const double e[2] = {cos(in->pose[2]), sin(in->pose[2])};
+  double gap[MPC_MAX_OBSTACLES], along[MPC_MAX_OBSTACLES];
+  int keep[MPC_MAX_OBSTACLES], n = 0;
+  for (int j = 0; j < n_obs; j++) {
+    const double* o = in->obstacles[j];
+    keep[j] = 0;
+    if (!is_person(o)) continue;
+    const double lx = o[0] - in->pose[0], ly = o[1] - in->pose[1];
+    const double dx = o[0] + s->tau * o[2] - in->pose[0], dy = o[1] + s->tau * o[3] - in->pose[1];
+    const double now = sqrt(lx * lx + ly * ly) - o[4] - s->robot_radius;
+    const double later = sqrt(dx * dx + dy * dy) - o[4] - s->robot_radius;
+    const double norm = sqrt(lx * lx + ly * ly);
+    gap[j] = fmin(now, later);
+    along[j] = (lx * e[0] + ly * e[1]) / (norm > 0 ? norm : 1.0);
+    keep[j] = gap[j] < s->proximity_zone && fabs(along[j]) > MIN_ROW && norm > 0;
+  }
+  while (n < MAX_APPROACH) {
+    int best = -1;
+    for (int j = 0; j < n_obs; j++)
+      if (keep[j] && (best < 0 || gap[j] < gap[best])) best = j;
+    if (best < 0) break;
+    keep[best] = 0;
+    rows[n][0] = along[best] * e[0];
+    rows[n][1] = along[best] * e[1];
+    rhs[n++] = proximity_speed(s, gap[best]);
+  }
+  return n;
 }
 
 /* controller.py: project_onto_polygon; 0 when the polygon is empty */
@@ -372,10 +464,13 @@ static int project(const double* point, int n, double rows[][2], double* rhs, do
   return found;
 }
 
-/* controller.py: Controller._limit; returns whether no command met every limit */
+/* controller.py: Controller._limit; returns whether no command met every limit.
+ * n_near rows near/allowed: the proximity law's (approach_rows). */
 static int limit(const double* u_in, const double* u_last, const double* u_last2, double theta,
-                 const mpc_settings* s, double* out) {
+                 const mpc_settings* s, int n_near, const double near[][2],
+                 const double* allowed, double* out) {
   double u[2], a[2][2], rows[MAX_ROWS][2], rhs[MAX_ROWS];
+  double lo[2] = {-INFINITY, -INFINITY}, hi[2] = {INFINITY, INFINITY};
   for (int d = 0; d < 2; d++) u[d] = isfinite(u_in[d]) ? u_in[d] : u_last[d];
   wheel_matrix(theta, s, a);
   const double back[2] = {-cos(theta), -sin(theta)};
@@ -386,12 +481,35 @@ static int limit(const double* u_in, const double* u_last, const double* u_last2
   if (s->acceleration_limit) {
     for (int d = 0; d < 2; d++, n++) { rows[n][0] = d == 0; rows[n][1] = d == 1; rhs[n] = u_last[d] + s->du_max; }
     for (int d = 0; d < 2; d++, n++) { rows[n][0] = -(d == 0); rows[n][1] = -(d == 1); rhs[n] = s->du_max - u_last[d]; }
+    for (int d = 0; d < 2; d++) { lo[d] = u_last[d] - s->du_max; hi[d] = u_last[d] + s->du_max; }
   }
   if (s->jerk_limit) {
     double trend[2];
     for (int d = 0; d < 2; d++) trend[d] = 2 * u_last[d] - u_last2[d];
     for (int d = 0; d < 2; d++, n++) { rows[n][0] = d == 0; rows[n][1] = d == 1; rhs[n] = trend[d] + s->ddu_max; }
     for (int d = 0; d < 2; d++, n++) { rows[n][0] = -(d == 0); rows[n][1] = -(d == 1); rhs[n] = s->ddu_max - trend[d]; }
+    for (int d = 0; d < 2; d++) {
+      lo[d] = fmax(lo[d], trend[d] - s->ddu_max);
+      hi[d] = fmin(hi[d], trend[d] + s->ddu_max);
+    }
+  }
+  if (n_near > 0) {
+    double all_rows[MAX_ROWS][2], all_rhs[MAX_ROWS];
+    const int boxed = isfinite(lo[0]) && isfinite(lo[1]) && isfinite(hi[0]) && isfinite(hi[1]);
+    memcpy(all_rows, rows, sizeof(double) * 2 * n);
+    memcpy(all_rhs, rhs, sizeof(double) * n);
+    for (int k = 0; k < n_near; k++) {
+      double bound = allowed[k];
+      if (boxed) { /* the least speed towards the person that the boxes allow */
+        double reach = 0;
+        for (int d = 0; d < 2; d++) reach += near[k][d] > 0 ? near[k][d] * lo[d] : near[k][d] * hi[d];
+        bound = fmax(bound, reach + CHECK_TOL);
+      }
+      all_rows[n + k][0] = near[k][0];
+      all_rows[n + k][1] = near[k][1];
+      all_rhs[n + k] = bound;
+    }
+    if (project(u, n + n_near, all_rows, all_rhs, out)) return 0;
   }
   if (project(u, n, rows, rhs, out)) return 0;
   const double excess = back[0] * u[0] + back[1] * u[1] - s->v_reverse;
@@ -407,7 +525,8 @@ static int limit(const double* u_in, const double* u_last, const double* u_last2
  * faults of sim/faults.py's FaultyBackend). */
 static void solve(int mem, const mpc_settings* s, const mpc_inputs* in, const double ref[N + 1][2],
                   const double* theta, const double* u_last, const double* u_last2,
-                  const planes_t* pl, result_t* r) {
+                  const double* v_forward, const double* v_backward, const planes_t* pl,
+                  result_t* r) {
   double p[MPC_CTRL_NP];
   memcpy(p, s, sizeof(double) * MPC_CTRL_NSET); /* the settings come first, in order */
   memcpy(p + OFF_XI0, in->xi0, sizeof(double) * 2);
@@ -415,6 +534,8 @@ static void solve(int mem, const mpc_settings* s, const mpc_inputs* in, const do
   memcpy(p + OFF_THETA, theta, sizeof(double) * N);
   memcpy(p + OFF_U_LAST, u_last, sizeof(double) * 2);
   memcpy(p + OFF_U_LAST2, u_last2, sizeof(double) * 2);
+  memcpy(p + OFF_V_FORWARD, v_forward, sizeof(double) * N);
+  memcpy(p + OFF_V_BACKWARD, v_backward, sizeof(double) * N);
   memcpy(p + OFF_H, pl->h, sizeof(double) * 2 * M * (N + 1));
   memcpy(p + OFF_L, pl->l, sizeof(double) * M * (N + 1));
   memcpy(p + OFF_DL, pl->dl, sizeof(double) * M * (N + 1));
@@ -442,11 +563,12 @@ static void solve(int mem, const mpc_settings* s, const mpc_inputs* in, const do
 
 /* controller.py: Controller._valid (linear velocity rows) */
 static int accepted(const result_t* r, const double* theta, const double* u_last,
-                    const double* u_last2, const mpc_settings* s) {
+                    const double* u_last2, const double* v_forward, const double* v_backward,
+                    const mpc_settings* s) {
   if (!r->success || !finite_row((const double*)r->u, 2 * N) || !finite_row((const double*)r->xi, 2 * (N + 1))
       || !finite_row(r->slack, M))
     return 0;
-  if (!speed_rows_hold(r->u, theta, s, CHECK_TOL * fmax(1.0, s->omega_max), CHECK_TOL))
+  if (!speed_rows_hold(r->u, theta, s, CHECK_TOL * fmax(1.0, s->omega_max), CHECK_TOL, v_forward, v_backward))
     return 0;
 #if MPC_CTRL_ACCELERATION
   for (int i = 0; i < N; i++)
@@ -493,10 +615,12 @@ static void turn_window(const double* pose, double error, const mpc_settings* s,
   }
 }
 
-static void finish(const mpc_settings* s, const mpc_inputs* in, const mpc_state* st,
+static void finish(const mpc_settings* s, const mpc_inputs* in, int n_obs, const mpc_state* st,
                    const double* u, mpc_outputs* out, mpc_state* next) {
-  double cmd[2];
-  out->limit_conflict = limit(u, st->u_last, st->u_last2, in->pose[2], s, cmd);
+  double cmd[2], near[MAX_APPROACH][2], allowed[MAX_APPROACH];
+  const int n_near = approach_rows(s, in, n_obs, near, allowed);
+  out->limit_conflict = limit(u, st->u_last, st->u_last2, in->pose[2], s, n_near, near,
+                              allowed, cmd);
   memcpy(out->u, cmd, sizeof(cmd));
   memcpy(next->u_last2, st->u_last, sizeof(cmd));
   memcpy(next->u_last, cmd, sizeof(cmd));
@@ -524,7 +648,7 @@ static void brake_blind(const mpc_settings* s, const mpc_inputs* in, const mpc_s
   planes_t pl;
   result_t r;
   brake_inputs(st->u_last, s->du_max, next->plan);
-  finish(s, in, st, next->plan[0], out, next);
+  finish(s, in, 0, st, next->plan[0], out, next);
   path_of(in->xi0, next->plan, s->tau, out->predicted);
   assemble(s, out->predicted, in, 0, 0, in->ref, 0, &pl);
   fill((double*)r.u, 2 * N, NAN);
@@ -567,11 +691,14 @@ int mpc_controller_step_state(int mem, const mpc_settings* s, const mpc_state* s
   path_of(in->xi0, shifted, s->tau, out->predicted);
   planes_t pl;
   assemble(s, out->predicted, in, n_obs, n_walls, in->ref, s->margins_yield, &pl);
+  double v_forward[N], v_backward[N];
+  speed_limits(s, out->predicted, theta, in, n_obs, st->u_last, st->u_last2, v_forward,
+               v_backward);
   result_t r;
   int outcome = MPC_SOLVED;
   if (turn_wanted) {
-    solve(mem, s, in, turn_ref, theta, st->u_last, st->u_last2, &pl, &r);
-    turning = accepted(&r, theta, st->u_last, st->u_last2, s);
+    solve(mem, s, in, turn_ref, theta, st->u_last, st->u_last2, v_forward, v_backward, &pl, &r);
+    turning = accepted(&r, theta, st->u_last, st->u_last2, v_forward, v_backward, s);
     for (int k = 0; k < M && turning; k++) turning = !(r.slack[k] > SLACK_ACTIVE);
     turning = turning && omega_of(r.u[0], in->pose[2], s->epsilon) * sign_of(error)
                              >= 0.25 * s->turn_rate;
@@ -579,17 +706,17 @@ int mpc_controller_step_state(int mem, const mpc_settings* s, const mpc_state* s
   }
   ok = turning;
   if (!turning) {
-    solve(mem, s, in, in->ref, theta, st->u_last, st->u_last2, &pl, &r);
-    ok = accepted(&r, theta, st->u_last, st->u_last2, s);
+    solve(mem, s, in, in->ref, theta, st->u_last, st->u_last2, v_forward, v_backward, &pl, &r);
+    ok = accepted(&r, theta, st->u_last, st->u_last2, v_forward, v_backward, s);
   }
   if (!ok) {
     double escape[N][2], escape_path[N + 1][2];
     escape_inputs(in, n_obs, n_walls, st->u_last, theta, s, escape);
     path_of(in->xi0, escape, s->tau, escape_path);
     if (within_reach(&pl, escape_path)) {
-      solve(mem, s, in, in->ref, theta, st->u_last, st->u_last2, &pl, &r);
+      solve(mem, s, in, in->ref, theta, st->u_last, st->u_last2, v_forward, v_backward, &pl, &r);
       outcome = MPC_RECOVERY;
-      ok = accepted(&r, theta, st->u_last, st->u_last2, s);
+      ok = accepted(&r, theta, st->u_last, st->u_last2, v_forward, v_backward, s);
     }
     if (ok && clearance(r.xi, in, n_obs, n_walls, s)
                   < clearance(escape_path, in, n_obs, n_walls, s) - ESCAPE_TOL) {
@@ -611,7 +738,7 @@ int mpc_controller_step_state(int mem, const mpc_settings* s, const mpc_state* s
     next->failures = st->failures + 1;
   }
   u = next->plan[0];
-  finish(s, in, st, u, out, next);
+  finish(s, in, n_obs, st, u, out, next);
   copy_planes(&pl, out);
   copy_result(&r, out);
   out->outcome = outcome;

@@ -1,0 +1,147 @@
+"""Slower past people: the speed falls with the gap to the nearest person, as nav2's
+regulated pure pursuit scales its speed by proximity (docs/algorithm.md, "Slower past
+people").
+
+Two places keep the law, one for the plan and one for the command:
+
+* the QP's forward-speed row of each stage (problem/parameters.py,
+  :func:`~mpc_casadi.problem.parameters.linear_velocity_rows`) gets the bounds
+  :func:`speed_limits`: the axle's forward speed at most
+  ``v(g) = min_speed + (v_top - min_speed) * min(g / zone, 1)``, g the predicted gap
+  between the bodies over the stage's motion to anyone ahead or beside, and its backward
+  speed at most v(g) of anyone behind; never below what braking within the acceleration
+  (and jerk) limits reaches. Backing away from someone ahead, or driving on from someone
+  closing in from behind, stays free: the position constraints may ask for it;
+* the command limiter (controller.py, ``Controller._limit``) keeps the axle's speed
+  *towards* each person within ``v(g)`` of the gap they will leave after a step
+  (:func:`approach_rows`), whatever chose the command: the MPC, a recovery, a fallback.
+  Moving away or sideways stays free.
+
+Gaps are disc to disc: the axle centre (``epsilon`` behind P) with ``robot_radius``
+against each person's predicted disc. With no person within ``zone`` nothing changes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..perception.social import CREEP_SPEED, PERSONAL_ZONE
+from ..problem.structure import NO_SPEED_LIMIT
+
+#: What the forward-speed row gets where no limit applies: no bound beyond the wheels'.
+NO_LIMIT = NO_SPEED_LIMIT
+#: Share of the acceleration (and jerk) limits that the braking floor counts on: the
+#: forward direction turns with the predicted heading, and the box limits are per
+#: component [-].
+BRAKE_SHARE = 0.9
+#: Most people the limiter keeps a row for, the nearest: its exact projection tries every
+#: pair of rows, and eight is more than ever stand within reach.
+MAX_APPROACH = 8
+#: Rows whose normal is shorter than this (a person straight beside the axle's line of
+#: motion) are left out of the limiter: the axle cannot move towards them [-].
+MIN_ROW = 1e-6
+
+
+@dataclass(frozen=True)
+class ProximitySpeed:
+    """The proximity speed law's numbers."""
+
+    zone: float = PERSONAL_ZONE
+    """Gap between the bodies below which the speed falls [m] (Hall's personal zone,
+    1.2 m)."""
+    min_speed: float = CREEP_SPEED
+    """Speed allowed at contact [m/s]: a creep, a tenth of walking pace."""
+
+    def speed(self, gap: np.ndarray, v_top: float) -> np.ndarray:
+        """v(g) [m/s] for gaps [m] (a negative gap is contact)."""
+        share = np.clip(np.asarray(gap, dtype=float) / self.zone, 0.0, 1.0)
+        return self.min_speed + (v_top - self.min_speed) * share
+
+
+def axle_positions(predicted: np.ndarray, theta: np.ndarray, epsilon: float) -> np.ndarray:
+    """Axle centres (N+1, 2) [m] from P's predicted positions (N+1, 2) and the predicted
+    headings theta(k..k+N-1) (N,) [rad], the last heading held for the last position."""
+    heading = np.append(theta, theta[-1])
+    return predicted - epsilon * np.column_stack([np.cos(heading), np.sin(heading)])
+
+
+def people(obstacles: np.ndarray) -> np.ndarray:
+    """The finite rows (n, 5) [x, y, vx, vy, r] with r >= 0 (constraints.py skips the
+    same)."""
+    obs = np.asarray(obstacles, dtype=float).reshape(-1, 5)
+    return obs[np.isfinite(obs).all(axis=1) & (obs[:, 4] >= 0)]
+
+
+def stage_gaps(axle: np.ndarray, theta: np.ndarray, obstacles: np.ndarray, tau: float,
+               robot_radius: float, predict: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Smallest gaps (N,), (N,) [m] over each stage's motion to anyone ahead of the axle
+    or beside it, and to anyone behind it, from the axle centres (N+1, 2) and headings
+    theta(k..k+N-1) (N,): per person the least of the gaps at the stage's start and end,
+    ahead or behind by where they are at its start; inf with nobody. People are
+    predicted at constant velocity (``predict``) or held."""
+    obs = people(obstacles)
+    horizon = len(axle) - 1
+    if not len(obs):
+        return np.full(horizon, np.inf), np.full(horizon, np.inf)
+    t = (tau if predict else 0.0) * np.arange(horizon + 1)[:, None, None]
+    centres = obs[None, :, :2] + t * obs[None, :, 2:4]
+    line = centres - axle[:, None, :]
+    gap = np.linalg.norm(line, axis=2) - obs[None, :, 4] - robot_radius
+    over = np.minimum(gap[:-1], gap[1:])  # (N, n)
+    e = np.column_stack([np.cos(theta), np.sin(theta)])
+    behind = np.einsum("inj,ij->in", line[:-1], e) < 0
+    return (np.min(np.where(behind, np.inf, over), axis=1),
+            np.min(np.where(behind, over, np.inf), axis=1))
+
+
+def braking_floor(u_last: np.ndarray, u_last2: np.ndarray, horizon: int, du_max: float,
+                  ddu_max: float | None) -> np.ndarray:
+    """The speeds (N,) [m/s] that braking reaches at each stage from |u_last|, each step
+    slowing by at most ``BRAKE_SHARE * du_max`` and, with a jerk limit, changing its
+    slowing by at most ``BRAKE_SHARE * ddu_max`` from the last step's."""
+    speed = float(np.hypot(u_last[0], u_last[1]))
+    rate = speed - float(np.hypot(u_last2[0], u_last2[1]))  # the last step's change
+    out = np.empty(horizon)
+    for i in range(horizon):
+        rate = (-BRAKE_SHARE * du_max if ddu_max is None
+                else max(rate - BRAKE_SHARE * ddu_max, -BRAKE_SHARE * du_max))
+        speed = max(speed + rate, 0.0)
+        out[i] = speed
+    return out
+
+
+def speed_limits(law: ProximitySpeed | None, gaps: np.ndarray, v_top: float,
+                 floor: np.ndarray) -> np.ndarray:
+    """Bounds (N,) [m/s] on the axle's speed one way (ahead, or back): v(g) of each stage's
+    gap that way, at least the braking ``floor`` (:func:`braking_floor`); :data:`NO_LIMIT`
+    everywhere without a law."""
+    if law is None:
+        return np.full(len(gaps), NO_LIMIT)
+    return np.maximum(law.speed(gaps, v_top), floor)
+
+
+def approach_rows(law: ProximitySpeed | None, axle: np.ndarray, theta: float,
+                  obstacles: np.ndarray, tau: float, robot_radius: float, v_top: float,
+                  predict: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Rows (k, 2) and bounds (k,) [m/s] of ``rows @ u <= rhs`` on P's velocity u: the
+    axle's velocity e (e . u), e = (cos theta, sin theta), along the unit vector to each
+    person within ``zone`` at most v(g), g the gap they leave after a step of ``tau``
+    with the robot standing (or now, if smaller); the :data:`MAX_APPROACH` nearest."""
+    obs = people(obstacles)
+    if law is None or not len(obs):
+        return np.zeros((0, 2)), np.zeros(0)
+    e = np.array([np.cos(theta), np.sin(theta)])
+    later = obs[:, :2] + (tau if predict else 0.0) * obs[:, 2:4]
+    gaps = []
+    for centres in (obs[:, :2], later):
+        gaps.append(np.linalg.norm(centres - axle, axis=1) - obs[:, 4] - robot_radius)
+    gap = np.minimum(*gaps)
+    line = obs[:, :2] - axle
+    norm = np.linalg.norm(line, axis=1)
+    along = (line @ e) / np.where(norm > 0, norm, 1.0)  # n . e
+    keep = np.flatnonzero((gap < law.zone) & (np.abs(along) > MIN_ROW) & (norm > 0))
+    keep = keep[np.argsort(gap[keep], kind="stable")[:MAX_APPROACH]]
+    rows = along[keep, None] * e[None, :]
+    return rows, law.speed(gap[keep], v_top)
