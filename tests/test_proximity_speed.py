@@ -66,10 +66,12 @@ def test_stage_gaps_and_approach_rows_turn_with_the_world(angle, offset):
     moved_axle = axle @ rot.T + offset
     moved = np.column_stack([obs[:, :2] @ rot.T + offset, obs[:, 2:4] @ rot.T, obs[:, 4]])
     heading = rng.uniform(-np.pi, np.pi, 20)
-    got = proximity.stage_gaps(moved_axle, heading + math.radians(angle), moved, 0.2, 0.4)
-    want = proximity.stage_gaps(axle, heading, obs, 0.2, 0.4)
+    got = proximity.stage_limits(LAW, moved_axle, heading + math.radians(angle), moved, 0.2,
+                                 0.4, V_TOP)
+    want = proximity.stage_limits(LAW, axle, heading, obs, 0.2, 0.4, V_TOP)
     np.testing.assert_allclose(got, want, atol=1e-12)
-    assert np.isfinite(want[0]).any() and np.isfinite(want[1]).any()  # both ways in play
+    for bound in want:  # both ways in play, and some stage slowed
+        assert np.any(bound < V_TOP)
     theta = 0.3
     rows, rhs = proximity.approach_rows(LAW, axle[0], theta, obs, 0.2, 0.4, V_TOP)
     rows2, rhs2 = proximity.approach_rows(LAW, moved_axle[0], theta + math.radians(angle),
@@ -80,25 +82,27 @@ def test_stage_gaps_and_approach_rows_turn_with_the_world(angle, offset):
 
 
 def test_someone_ahead_bounds_the_speed_ahead_and_someone_behind_the_speed_back():
-    """A person 0.3 m ahead of the axle slows driving on, not backing away; one behind
-    the reverse; the braking floor keeps both reachable."""
-    axle = np.zeros((3, 2))
-    theta = np.zeros(2)
-    ahead = np.array([[0.7 + 0.3, 0.0, 0.0, 0.0, 0.3]])  # gap 0.3
-    behind = ahead * np.array([-1, 1, 1, 1, 1])
-    for obs, way in ((ahead, 0), (behind, 1)):
-        gaps = proximity.stage_gaps(axle, theta, obs, 0.2, 0.4)
-        assert gaps[way] == pytest.approx([0.3, 0.3]) and np.all(np.isinf(gaps[1 - way]))
-    floor = np.array([0.4, 0.0])
-    got = proximity.speed_limits(LAW, np.array([0.3, 0.3]), V_TOP, floor)
-    np.testing.assert_allclose(got, [0.4, LAW.speed(0.3, V_TOP)])
+    """Driving at v closes on someone at c v (c: the cosine to them): a person 0.3 m
+    straight ahead bounds driving on by v(0.3), not backing away; one 60 degrees off by
+    twice that; one behind bounds the reverse."""
+    axle, theta = np.zeros((3, 2)), np.zeros(2)
+    v = LAW.speed(0.3, V_TOP)
+    for where, ahead, back in ((0.0, v, NO_SPEED_LIMIT), (60.0, 2 * v, NO_SPEED_LIMIT),
+                               (180.0, NO_SPEED_LIMIT, v)):
+        a = math.radians(where)
+        obs = np.array([[math.cos(a), math.sin(a), 0.0, 0.0, 0.3]])  # gap 0.3
+        got = proximity.stage_limits(LAW, axle, theta, obs, 0.2, 0.4, V_TOP)
+        np.testing.assert_allclose(got[0], [ahead, ahead], rtol=1e-9)
+        np.testing.assert_allclose(got[1], [back, back], rtol=1e-9)
 
 
-def test_without_a_law_or_anyone_near_nothing_is_bounded():
-    gaps = np.full(5, np.inf)
-    assert np.all(proximity.speed_limits(None, gaps, V_TOP, np.zeros(5)) == NO_SPEED_LIMIT)
-    assert np.all(proximity.speed_limits(LAW, gaps, V_TOP, np.zeros(5)) == V_TOP)
+def test_without_anyone_near_nothing_is_bounded():
+    axle, theta = np.zeros((6, 2)), np.zeros(5)
+    for bound in proximity.stage_limits(LAW, axle, theta, np.zeros((0, 5)), 0.2, 0.4, V_TOP):
+        assert np.all(bound == NO_SPEED_LIMIT)
     far = np.array([[10.0, 0.0, 0.0, 0.0, 0.3]])
+    ahead, _ = proximity.stage_limits(LAW, axle, theta, far, 0.2, 0.4, V_TOP)
+    np.testing.assert_allclose(ahead, V_TOP)
     rows, rhs = proximity.approach_rows(LAW, np.zeros(2), 0.0, far, 0.2, 0.4, V_TOP)
     assert rows.shape == (0, 2) and rhs.shape == (0,)
 
@@ -198,19 +202,18 @@ def test_passing_someone_the_chair_slows_with_the_gap_and_keeps_out_of_reach(ang
 
 @pytest.mark.slow
 @pytest.mark.parametrize("angle, offset", ROTATIONS)
-def test_someone_stepping_out_meets_a_chair_that_has_slowed(angle, offset):
-    """The person steps across as the chair draws level: no contact, and the chair is
-    slower beside them than without the law."""
+def test_someone_stepping_out_meets_a_chair_that_does_not_drive_at_them(angle, offset):
+    """The person steps across as the chair draws level: no contact, and the chair's
+    speed towards them stays within v(g) (to the acceleration box's reach, 1 cm/s),
+    never above what it is without the law (which exceeds v(g) by up to 0.12 m/s when
+    the scene is turned)."""
     on = run(scenario_from_dict(beside(angle, offset, step_out=True)))
     off = run(scenario_from_dict(beside(angle, offset, step_out=True, enabled=False)))
     assert summarize(on)["contacts"] == 0 and summarize(on)["goal_reached"]
-    _, gap_on = towards_and_gaps(on)
-    _, gap_off = towards_and_gaps(off)
-    speed = [np.linalg.norm(np.diff(r.log["pose"][:, :2], axis=0), axis=1) / 0.2
-             for r in (on, off)]
-    near_on, near_off = gap_on < 0.6, gap_off < 0.6
-    assert near_on.any() and near_off.any()
-    assert speed[0][near_on].mean() < speed[1][near_off].mean()
+    (towards, gap), (towards_off, gap_off) = towards_and_gaps(on), towards_and_gaps(off)
+    near, near_off = gap < PERSONAL_ZONE, gap_off < PERSONAL_ZONE
+    assert np.max(towards[near] - LAW.speed(gap[near], V_TOP)) <= 0.01
+    assert np.max(towards[near]) <= np.max(towards_off[near_off]) + 1e-6
 
 
 @pytest.mark.slow

@@ -24,6 +24,7 @@ from ..problem import velocity
 from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
 from . import constraints, proximity
 from .backends import MpcBackend
+from .polygon import into_wheels, project_onto_polygon
 from .recovery import brake_inputs, clearance, escape_inputs, path_of, speed_rows_hold
 from .turning import DEFAULT_TURN, TurnParams, heading_error, is_turning, turn_window, turns
 
@@ -187,7 +188,9 @@ class Controller:
             # (braking, or driving out of the way: recovery.py), so it has an answer at
             # least that good, and its margins still push P away.
             escape = escape_inputs(xi0, state.u_last, theta, obstacles, segments, st,
-                                   self.planes.robot_radius)
+                                   self.planes.robot_radius,
+                                   state.u_before if self.structure.jerk_constraints
+                                   else None)
             escape_path = path_of(xi0, escape, st.tau)
             recovery = constraints.within_reach(planes, escape_path)
             if recovery is not planes:
@@ -225,20 +228,20 @@ class Controller:
                       obstacles: np.ndarray, state: ControllerState
                       ) -> tuple[np.ndarray, np.ndarray]:
         """The bounds (N,) [m/s] on the axle's speed ahead and back of the velocity rows
-        (:func:`.proximity.speed_limits`)."""
+        (:func:`.proximity.stage_limits`)."""
         law, st = self.proximity_speed, self.settings
         if law is None:
             free = np.full(len(theta), proximity.NO_LIMIT)
             return free, free
         axle = proximity.axle_positions(predicted, theta, st.epsilon)
-        ahead, behind = proximity.stage_gaps(axle, theta, obstacles, st.tau,
-                                             self.planes.robot_radius,
+        ahead, back = proximity.stage_limits(law, axle, theta, obstacles, st.tau,
+                                             self.planes.robot_radius, self._v_top,
                                              self.planes.predict_obstacles)
+        # never below what braking reaches: the rows alone never make the QP infeasible
         floor = proximity.braking_floor(
             state.u_last, state.u_before, len(theta), st.du_max,
             st.ddu_max if self.structure.jerk_constraints else None)
-        return (proximity.speed_limits(law, ahead, self._v_top, floor),
-                proximity.speed_limits(law, behind, self._v_top, floor))
+        return np.maximum(ahead, floor), np.maximum(back, floor)
 
     def _clearance(self, path: np.ndarray, obstacles: np.ndarray, segments: np.ndarray
                    ) -> float:
@@ -329,7 +332,7 @@ class Controller:
             # direction first, so P stays on the planned line and keeps every half-plane
             # the plan keeps. The closest point keeps the speed and drops the turn: the
             # robot drove on through a wall (docs/reproduction.md, 5.3-c and 5.3-d).
-            u = _into_wheels(u, a, bound)
+            u = into_wheels(u, a, bound)
         eye = np.eye(2)
         backward = -np.array([[np.cos(theta), np.sin(theta)]])
         rows = np.vstack([a, -a, backward])
@@ -362,40 +365,4 @@ class Controller:
         excess = float(backward[0] @ u) - st.v_reverse
         if excess > 0:  # reverse no faster than allowed; scaling below keeps it so
             u = u - excess * backward[0]
-        return _into_wheels(u, a, bound), True
-
-
-def _into_wheels(u: np.ndarray, a: np.ndarray, bound: float) -> np.ndarray:
-    """u scaled towards zero until both wheel speeds a @ u are within +-bound [rad/s]."""
-    worst = float(np.max(np.abs(a @ u)))
-    return u * (bound / worst) if worst > bound else u
-
-
-def project_onto_polygon(point: np.ndarray, rows: np.ndarray, rhs: np.ndarray,
-                         tol: float = 1e-12) -> np.ndarray | None:
-    """Euclidean projection of a 2-D point onto {x : rows @ x <= rhs}, or None if empty.
-
-    In 2-D the projection is the point itself, the foot on one edge line, or a vertex
-    (two lines meeting): every candidate is tried at once and the closest feasible one
-    kept (vectorised: this runs every control step).
-    """
-    scale = np.linalg.norm(rows, axis=1)
-    rows, rhs = rows / scale[:, None], rhs / scale
-    bound = rhs + tol * (1 + np.abs(rhs))
-    if np.all(rows @ point <= bound):
-        return point
-    feet = point - (rows @ point - rhs)[:, None] * rows
-    i, j = np.triu_indices(len(rows), 1)
-    a, b, c, d = rows[i, 0], rows[i, 1], rows[j, 0], rows[j, 1]
-    det = a * d - b * c
-    ok = np.abs(det) > 1e-12
-    safe = np.where(ok, det, 1.0)
-    # Cramer's rule for each pair of lines that meet
-    vertices = np.column_stack([(rhs[i] * d - b * rhs[j]) / safe,
-                                (a * rhs[j] - rhs[i] * c) / safe])[ok]
-    candidates = np.vstack([feet, vertices])
-    feasible = np.all(candidates @ rows.T <= bound, axis=1)
-    if not feasible.any():
-        return None
-    candidates = candidates[feasible]
-    return candidates[np.argmin(np.sum((candidates - point) ** 2, axis=1))]
+        return into_wheels(u, a, bound), True

@@ -74,26 +74,32 @@ def people(obstacles: np.ndarray) -> np.ndarray:
     return obs[np.isfinite(obs).all(axis=1) & (obs[:, 4] >= 0)]
 
 
-def stage_gaps(axle: np.ndarray, theta: np.ndarray, obstacles: np.ndarray, tau: float,
-               robot_radius: float, predict: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """Smallest gaps (N,), (N,) [m] over each stage's motion to anyone ahead of the axle
-    or beside it, and to anyone behind it, from the axle centres (N+1, 2) and headings
-    theta(k..k+N-1) (N,): per person the least of the gaps at the stage's start and end,
-    ahead or behind by where they are at its start; inf with nobody. People are
-    predicted at constant velocity (``predict``) or held."""
+def stage_limits(law: ProximitySpeed, axle: np.ndarray, theta: np.ndarray,
+                 obstacles: np.ndarray, tau: float, robot_radius: float, v_top: float,
+                 predict: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The law's bounds (N,), (N,) [m/s] on the axle's speed ahead and back at each stage,
+    from the axle centres (N+1, 2) and headings theta(k..k+N-1) (N,): driving at v
+    closes on a person at c v, c the cosine between the heading and the line to them at
+    the stage's start, so the speed ahead is at most v(g) / c of everyone with c > 0,
+    and back v(g) / -c of everyone with c < 0, g the least gap at the stage's start and
+    end; :data:`NO_LIMIT` with nobody that way. People are predicted at constant velocity
+    (``predict``) or held."""
     obs = people(obstacles)
     horizon = len(axle) - 1
     if not len(obs):
-        return np.full(horizon, np.inf), np.full(horizon, np.inf)
+        return np.full(horizon, NO_LIMIT), np.full(horizon, NO_LIMIT)
     t = (tau if predict else 0.0) * np.arange(horizon + 1)[:, None, None]
     centres = obs[None, :, :2] + t * obs[None, :, 2:4]
     line = centres - axle[:, None, :]
-    gap = np.linalg.norm(line, axis=2) - obs[None, :, 4] - robot_radius
-    over = np.minimum(gap[:-1], gap[1:])  # (N, n)
+    dist = np.linalg.norm(line, axis=2)
+    speed = law.speed(np.minimum(dist[:-1], dist[1:]) - obs[None, :, 4] - robot_radius,
+                      v_top)  # (N, n)
     e = np.column_stack([np.cos(theta), np.sin(theta)])
-    behind = np.einsum("inj,ij->in", line[:-1], e) < 0
-    return (np.min(np.where(behind, np.inf, over), axis=1),
-            np.min(np.where(behind, over, np.inf), axis=1))
+    c = np.einsum("inj,ij->in", line[:-1], e) / np.where(dist[:-1] > 0, dist[:-1], 1.0)
+    ahead = np.where(c > MIN_ROW, speed / np.where(c > MIN_ROW, c, 1.0), NO_LIMIT)
+    back = np.where(c < -MIN_ROW, speed / np.where(c < -MIN_ROW, -c, 1.0), NO_LIMIT)
+    return (np.minimum(np.min(ahead, axis=1), NO_LIMIT),
+            np.minimum(np.min(back, axis=1), NO_LIMIT))
 
 
 def braking_floor(u_last: np.ndarray, u_last2: np.ndarray, horizon: int, du_max: float,
@@ -110,16 +116,6 @@ def braking_floor(u_last: np.ndarray, u_last2: np.ndarray, horizon: int, du_max:
         speed = max(speed + rate, 0.0)
         out[i] = speed
     return out
-
-
-def speed_limits(law: ProximitySpeed | None, gaps: np.ndarray, v_top: float,
-                 floor: np.ndarray) -> np.ndarray:
-    """Bounds (N,) [m/s] on the axle's speed one way (ahead, or back): v(g) of each stage's
-    gap that way, at least the braking ``floor`` (:func:`braking_floor`); :data:`NO_LIMIT`
-    everywhere without a law."""
-    if law is None:
-        return np.full(len(gaps), NO_LIMIT)
-    return np.maximum(law.speed(gaps, v_top), floor)
 
 
 def approach_rows(law: ProximitySpeed | None, axle: np.ndarray, theta: float,

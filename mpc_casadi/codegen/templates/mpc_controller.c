@@ -34,7 +34,14 @@ static const double NO_SPEED_LIMIT = 1e3;  /* problem/structure.py */
 static const double BRAKE_SHARE = 0.9;     /* proximity.py */
 static const double MIN_ROW = 1e-6;
 #define MAX_APPROACH 8
-#define DIRECTIONS 16
+static const double TURN_SHARES[] = {-1.0, -0.5, 0.0, 0.5, 1.0}; /* recovery.py */
+static const double SPEED_SHARES[] = {-1.0, 0.0, 0.5, 1.0};
+#define N_TURNS 5
+#define N_SPEEDS 4
+static const double RAMP_SHARE = 0.8;
+static const double CREEP_SPEED = 0.05; /* perception/social.py */
+static const double NEAR = 1.2;         /* PERSONAL_ZONE */
+#define CLOSING_STEPS 5
 /* the limiter's: wheels 4, reverse 1, acceleration 4, jerk 4, towards people */
 #define MAX_ROWS (13 + MAX_APPROACH)
 
@@ -84,7 +91,7 @@ static void predict_headings(double theta0, const double u[N][2], const mpc_sett
   }
 }
 
-/* recovery.py: path_of, brake_inputs, _toward */
+/* recovery.py: path_of, stop_inputs, brake_inputs */
 static void path_of(const double* xi0, const double u[N][2], double tau, double xi[N + 1][2]) {
   double cs[2] = {0, 0};
   xi[0][0] = xi0[0];
@@ -96,17 +103,21 @@ static void path_of(const double* xi0, const double u[N][2], double tau, double 
     }
 }
 
+static void stop_inputs(const double* u_last, double du, double out[N][2]) {
+  double u[2] = {u_last[0], u_last[1]};
+  for (int i = 0; i < N; i++) {
+    const double speed = hypot(u[0], u[1]);
+    const double k = speed > 0 ? fmax(speed - du, 0.0) / speed : 0.0;
+    for (int d = 0; d < 2; d++) out[i][d] = u[d] = u[d] * k;
+  }
+}
+
 static void brake_inputs(const double* u_last, double du, double out[N][2]) {
   double u[2] = {u_last[0], u_last[1]};
   for (int i = 0; i < N; i++)
     for (int d = 0; d < 2; d++) out[i][d] = u[d] = u[d] - clip(u[d], -du, du);
 }
 
-static void toward(const double* u_last, const double* target, double du, double out[N][2]) {
-  double u[2] = {u_last[0], u_last[1]};
-  for (int i = 0; i < N; i++)
-    for (int d = 0; d < 2; d++) out[i][d] = u[d] = u[d] + clip(target[d] - u[d], -du, du);
-}
 
 /* recovery.py: speed_rows_hold (v_forward, v_backward both given or both NULL) */
 static int speed_rows_hold(const double u[N][2], const double* theta, const mpc_settings* s,
@@ -321,23 +332,90 @@ static double clearance(const double path[N + 1][2], const mpc_inputs* in, int n
   return worst;
 }
 
+/* recovery.py: escape_candidates, one of them: turn and speed shares */
+static void escape_candidate(const double* u_last, double theta0, double turn, double share,
+                             const mpc_settings* s, double u[N][2], double heads[N]) {
+  const double w_top = 2 * s->wheel_radius * s->omega_max / s->wheel_distance;
+  const double c = cos(theta0), sn = sin(theta0);
+  double body[2] = {c * u_last[0] + sn * u_last[1], c * u_last[1] - sn * u_last[0]};
+  const double step = RAMP_SHARE * s->du_max;
+  const double omega = turn * w_top;
+  const double v_top = s->wheel_radius * s->omega_max - 0.5 * s->wheel_distance * fabs(omega);
+  const double target[2] = {share * (share > 0 ? v_top : s->v_reverse), s->epsilon * omega};
+  double th = theta0;
+  for (int i = 0; i < N; i++) {
+    const double gap[2] = {target[0] - body[0], target[1] - body[1]};
+    const double norm = hypot(gap[0], gap[1]);
+    if (norm <= step) { body[0] = target[0]; body[1] = target[1]; }
+    else { body[0] = body[0] + gap[0] * (step / norm); body[1] = body[1] + gap[1] * (step / norm); }
+    heads[i] = th;
+    u[i][0] = cos(th) * body[0] - sin(th) * body[1];
+    u[i][1] = sin(th) * body[0] + cos(th) * body[1];
+    th = th + s->tau * body[1] / s->epsilon;
+  }
+}
+
+/* recovery.py: ramps_hold (u_last2 NULL: no jerk limit) */
+static int ramps_hold(const double u[N][2], const double* u_last, const double* u_last2,
+                      const mpc_settings* s) {
+  double prev[2] = {u_last[0], u_last[1]};
+  double last_du[2] = {u_last2 ? u_last[0] - u_last2[0] : 0.0, u_last2 ? u_last[1] - u_last2[1] : 0.0};
+  for (int i = 0; i < N; i++) {
+    const double du[2] = {u[i][0] - prev[0], u[i][1] - prev[1]};
+    if (hypot(du[0], du[1]) > s->du_max + 1e-9) return 0;
+    if (u_last2 && hypot(du[0] - last_du[0], du[1] - last_du[1]) > s->ddu_max + 1e-9) return 0;
+    prev[0] = u[i][0]; prev[1] = u[i][1];
+    last_du[0] = du[0]; last_du[1] = du[1];
+  }
+  return 1;
+}
+
+/* recovery.py: closes_in */
+static int closes_in(const double path[N + 1][2], const double heads[N], const double u[N][2],
+                     const mpc_inputs* in, int n_obs, const mpc_settings* s) {
+  for (int i = 0; i < CLOSING_STEPS && i < N; i++) {
+    const double e[2] = {cos(heads[i]), sin(heads[i])};
+    const double ax = path[i][0] - s->epsilon * e[0], ay = path[i][1] - s->epsilon * e[1];
+    const double along = e[0] * u[i][0] + e[1] * u[i][1];
+    const double vel[2] = {e[0] * along, e[1] * along};
+    double towards_max = -INFINITY, nearest = INFINITY, away = 0;
+    int any = 0;
+    for (int j = 0; j < n_obs; j++) {
+      const double* o = in->obstacles[j];
+      if (!finite_row(o, 5)) continue;
+      const double lx = o[0] + s->tau * i * o[2] - ax, ly = o[1] + s->tau * i * o[3] - ay;
+      const double dist = hypot(lx, ly), gap = dist - o[4] - s->robot_radius;
+      if (!(gap < NEAR && dist > 0)) continue;
+      const double towards = (lx * vel[0] + ly * vel[1]) / dist;
+      towards_max = any ? fmax(towards_max, towards) : towards;
+      if (!any || gap < nearest) { nearest = gap; away = -towards; }
+      any = 1;
+    }
+    if (any && towards_max > fmax(CREEP_SPEED, away)) return 1;
+  }
+  return 0;
+}
+
 /* recovery.py: escape_inputs */
 static void escape_inputs(const mpc_inputs* in, int n_obs, int n_walls, const double* u_last,
-                          const double* theta, const mpc_settings* s, double best[N][2]) {
-  double u[N][2], path[N + 1][2];
-  brake_inputs(u_last, s->du_max, best);
+                          const double* u_last2, const double* theta, const mpc_settings* s,
+                          double best[N][2]) {
+  double u[N][2], heads[N], path[N + 1][2];
+  stop_inputs(u_last, s->du_max, best);
   path_of(in->xi0, best, s->tau, path);
   double best_score = clearance(path, in, n_obs, n_walls, s) + PREFER_BRAKING;
   if (!isfinite(best_score)) return;
-  for (int k = 0; k < DIRECTIONS; k++) {
-    const double phi = 2 * M_PI * k / DIRECTIONS;
-    const double target[2] = {s->v_max * cos(phi), s->v_max * sin(phi)};
-    toward(u_last, target, s->du_max, u);
-    if (!speed_rows_hold(u, theta, s, 1e-9, 1e-9, NULL, NULL)) continue;
-    path_of(in->xi0, u, s->tau, path);
-    const double score = clearance(path, in, n_obs, n_walls, s);
-    if (score > best_score) { memcpy(best, u, sizeof(u)); best_score = score; }
-  }
+  for (int t = 0; t < N_TURNS; t++)
+    for (int k = 0; k < N_SPEEDS; k++) {
+      escape_candidate(u_last, theta[0], TURN_SHARES[t], SPEED_SHARES[k], s, u, heads);
+      if (!speed_rows_hold(u, heads, s, 1e-9, 1e-9, NULL, NULL)
+          || !ramps_hold(u, u_last, s->jerk_limit ? u_last2 : NULL, s))
+        continue;
+      path_of(in->xi0, u, s->tau, path);
+      if (closes_in(path, heads, u, in, n_obs, s)) continue;
+      const double score = clearance(path, in, n_obs, n_walls, s);
+      if (score > best_score) { memcpy(best, u, sizeof(u)); best_score = score; }
+    }
 }
 
 /* proximity.py: ProximitySpeed.speed, with v_top the axle's top speed on the wheels */
@@ -349,45 +427,46 @@ static double proximity_speed(const mpc_settings* s, double gap) {
 
 static int is_person(const double* o) { return finite_row(o, 5) && o[4] >= 0; }
 
-/* proximity.py: axle_positions, stage_gaps, braking_floor, speed_limits
+/* proximity.py: axle_positions, stage_limits, braking_floor
  * (controller.py: Controller._speed_limits): bounds on the axle's speed ahead and back */
 static void speed_limits(const mpc_settings* s, const double xi[N + 1][2], const double* theta,
                          const mpc_inputs* in, int n_obs, const double* u_last,
                          const double* u_last2, double* ahead, double* back) {
-  if (!s->proximity) { fill(ahead, N, NO_SPEED_LIMIT); fill(back, N, NO_SPEED_LIMIT); return; }
+  fill(ahead, N, NO_SPEED_LIMIT);
+  fill(back, N, NO_SPEED_LIMIT);
+  if (!s->proximity) return;
   double axle[N + 1][2];
   for (int i = 0; i <= N; i++) {
     const double th = theta[i < N ? i : N - 1];
     axle[i][0] = xi[i][0] - s->epsilon * cos(th);
     axle[i][1] = xi[i][1] - s->epsilon * sin(th);
   }
-  double gap_ahead[N], gap_back[N];
-  fill(gap_ahead, N, INFINITY);
-  fill(gap_back, N, INFINITY);
   for (int j = 0; j < n_obs; j++) {
     const double* o = in->obstacles[j];
     if (!is_person(o)) continue;
-    double gap[N + 1], lx[N + 1], ly[N + 1];
+    double dist[N + 1], lx[N + 1], ly[N + 1];
     for (int i = 0; i <= N; i++) {
       const double t = s->tau * i;
       lx[i] = o[0] + t * o[2] - axle[i][0];
       ly[i] = o[1] + t * o[3] - axle[i][1];
-      gap[i] = sqrt(lx[i] * lx[i] + ly[i] * ly[i]) - o[4] - s->robot_radius;
+      dist[i] = sqrt(lx[i] * lx[i] + ly[i] * ly[i]);
     }
     for (int i = 0; i < N; i++) {
-      const double over = fmin(gap[i], gap[i + 1]);
-      if (lx[i] * cos(theta[i]) + ly[i] * sin(theta[i]) < 0) gap_back[i] = fmin(gap_back[i], over);
-      else gap_ahead[i] = fmin(gap_ahead[i], over);
+      const double v = proximity_speed(s, fmin(dist[i], dist[i + 1]) - o[4] - s->robot_radius);
+      const double c = (lx[i] * cos(theta[i]) + ly[i] * sin(theta[i])) / (dist[i] > 0 ? dist[i] : 1.0);
+      if (c > MIN_ROW) ahead[i] = fmin(ahead[i], v / c);
+      if (c < -MIN_ROW) back[i] = fmin(back[i], v / -c);
     }
   }
+  /* never below what braking reaches: the rows alone never make the QP infeasible */
   double speed = hypot(u_last[0], u_last[1]);
   double rate = speed - hypot(u_last2[0], u_last2[1]);
   for (int i = 0; i < N; i++) {
     rate = s->jerk_limit ? fmax(rate - BRAKE_SHARE * s->ddu_max, -BRAKE_SHARE * s->du_max)
                          : -BRAKE_SHARE * s->du_max;
     speed = fmax(speed + rate, 0.0);
-    ahead[i] = fmax(proximity_speed(s, gap_ahead[i]), speed);
-    back[i] = fmax(proximity_speed(s, gap_back[i]), speed);
+    ahead[i] = fmax(ahead[i], speed);
+    back[i] = fmax(back[i], speed);
   }
 }
 
@@ -711,7 +790,7 @@ int mpc_controller_step_state(int mem, const mpc_settings* s, const mpc_state* s
   }
   if (!ok) {
     double escape[N][2], escape_path[N + 1][2];
-    escape_inputs(in, n_obs, n_walls, st->u_last, theta, s, escape);
+    escape_inputs(in, n_obs, n_walls, st->u_last, st->u_last2, theta, s, escape);
     path_of(in->xi0, escape, s->tau, escape_path);
     if (within_reach(&pl, escape_path)) {
       solve(mem, s, in, in->ref, theta, st->u_last, st->u_last2, v_forward, v_backward, &pl, &r);
