@@ -73,9 +73,9 @@ def test_stage_gaps_and_approach_rows_turn_with_the_world(angle, offset):
     for bound in want:  # both ways in play, and some stage slowed
         assert np.any(bound < V_TOP)
     theta = 0.3
-    rows, rhs = proximity.approach_rows(LAW, axle[0], theta, obs, 0.2, 0.4, V_TOP)
+    rows, rhs = proximity.approach_rows(LAW, axle[0], theta, obs, 0.2, 0.4, V_TOP, 0.1, np.zeros(2))
     rows2, rhs2 = proximity.approach_rows(LAW, moved_axle[0], theta + math.radians(angle),
-                                          moved, 0.2, 0.4, V_TOP)
+                                          moved, 0.2, 0.4, V_TOP, 0.1, np.zeros(2))
     assert len(rhs) >= 1
     np.testing.assert_allclose(rhs2, rhs, atol=1e-12)
     np.testing.assert_allclose(rows2, rows @ rot.T, atol=1e-12)
@@ -103,7 +103,7 @@ def test_without_anyone_near_nothing_is_bounded():
     far = np.array([[10.0, 0.0, 0.0, 0.0, 0.3]])
     ahead, _ = proximity.stage_limits(LAW, axle, theta, far, 0.2, 0.4, V_TOP)
     np.testing.assert_allclose(ahead, V_TOP)
-    rows, rhs = proximity.approach_rows(LAW, np.zeros(2), 0.0, far, 0.2, 0.4, V_TOP)
+    rows, rhs = proximity.approach_rows(LAW, np.zeros(2), 0.0, far, 0.2, 0.4, V_TOP, 0.1, np.zeros(2))
     assert rows.shape == (0, 2) and rhs.shape == (0,)
 
 
@@ -235,7 +235,7 @@ def test_the_limiter_keeps_the_speed_towards_someone_close_to_a_creep():
     pose = np.array([1.0 - 0.75, 0.0, 0.0])  # gap 0.05 ahead
     u_last = np.array([0.1, 0.0])
     rows = proximity.approach_rows(ctl.proximity_speed, pose[:2], 0.0, person, 0.2, 0.4,
-                                   ctl._v_top)
+                                   ctl._v_top, 0.1, np.zeros(2))
     cut, _ = ctl._limit(np.array([0.15, 0.0]), u_last, 0.0, u_last, rows)
     assert cut[0] == pytest.approx(LAW.speed(0.05, ctl._v_top), abs=1e-9)
     away, _ = ctl._limit(np.array([0.0, 0.0]), u_last, 0.0, u_last, rows)

@@ -213,7 +213,8 @@ class Controller:
             u, outcome, failures = plan[0], Outcome.BRAKE, state.failures + 1
         approach = proximity.approach_rows(
             self.proximity_speed, pose[:2], pose[2], obstacles, st.tau,
-            self.planes.robot_radius, self._v_top, self.planes.predict_obstacles)
+            self.planes.robot_radius, self._v_top, st.du_max, state.u_last,
+            self.planes.predict_obstacles)
         u, conflict = self._limit(u, state.u_last, pose[2], state.u_before, approach)
         out = StepOutput(u, self._wheels(u, pose[2]), outcome, result, planes, predicted,
                          turning, conflict)

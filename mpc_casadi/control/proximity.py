@@ -39,6 +39,9 @@ BRAKE_SHARE = 0.9
 #: Most people the limiter keeps a row for, the nearest: its exact projection tries every
 #: pair of rows, and eight is more than ever stand within reach.
 MAX_APPROACH = 8
+#: Steps ahead over which the limiter looks for someone arriving (:func:`approach_rows`):
+#: 1 s, in which a walker covers 1.3 m.
+LOOKAHEAD = 5
 #: Rows whose normal is shorter than this (a person straight beside the axle's line of
 #: motion) are left out of the limiter: the axle cannot move towards them [-].
 MIN_ROW = 1e-6
@@ -120,24 +123,35 @@ def braking_floor(u_last: np.ndarray, u_last2: np.ndarray, horizon: int, du_max:
 
 def approach_rows(law: ProximitySpeed | None, axle: np.ndarray, theta: float,
                   obstacles: np.ndarray, tau: float, robot_radius: float, v_top: float,
-                  predict: bool = True) -> tuple[np.ndarray, np.ndarray]:
+                  du_max: float, u_last: np.ndarray, predict: bool = True
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """Rows (k, 2) and bounds (k,) [m/s] of ``rows @ u <= rhs`` on P's velocity u: the
-    axle's velocity e (e . u), e = (cos theta, sin theta), along the unit vector to each
-    person within ``zone`` at most v(g), g the gap they leave after a step of ``tau``
-    with the robot standing (or now, if smaller); the :data:`MAX_APPROACH` nearest."""
+    axle's velocity e (e . u), e = (cos theta, sin theta), along the unit vector to where
+    each person within ``zone`` will be after a step of ``tau``, at most
+    min over j of v(g_j) + (j - 1) BRAKE_SHARE du_max, g_j the gap they leave after j
+    steps with the robot standing or driving on at its last speed (P's ``u_last``),
+    whichever is less (j = 0 .. :data:`LOOKAHEAD`): slow enough now to be at a creep by
+    the time they meet. The :data:`MAX_APPROACH` nearest."""
     obs = people(obstacles)
     if law is None or not len(obs):
         return np.zeros((0, 2)), np.zeros(0)
     e = np.array([np.cos(theta), np.sin(theta)])
-    later = obs[:, :2] + (tau if predict else 0.0) * obs[:, 2:4]
-    gaps = []
-    for centres in (obs[:, :2], later):
-        gaps.append(np.linalg.norm(centres - axle, axis=1) - obs[:, 4] - robot_radius)
-    gap = np.minimum(*gaps)
-    line = obs[:, :2] - axle
+    step = tau if predict else 0.0
+    allowed = np.full(len(obs), np.inf)
+    gap = np.full(len(obs), np.inf)  # the least over the look-ahead, for the order
+    drift = tau * e * float(e @ u_last)  # the axle's motion a step at its last speed
+    for j in range(LOOKAHEAD + 1):
+        there = obs[:, :2] + j * step * obs[:, 2:4]
+        g = np.minimum(np.linalg.norm(there - axle, axis=1),
+                       np.linalg.norm(there - (axle + j * drift), axis=1)) - obs[:, 4]
+        g = g - robot_radius
+        slack = max(j - 1, 0) * BRAKE_SHARE * du_max
+        allowed = np.minimum(allowed, law.speed(g, v_top) + slack)
+        gap = np.minimum(gap, g)
+    line = obs[:, :2] + step * obs[:, 2:4] - axle
     norm = np.linalg.norm(line, axis=1)
     along = (line @ e) / np.where(norm > 0, norm, 1.0)  # n . e
     keep = np.flatnonzero((gap < law.zone) & (np.abs(along) > MIN_ROW) & (norm > 0))
     keep = keep[np.argsort(gap[keep], kind="stable")[:MAX_APPROACH]]
     rows = along[keep, None] * e[None, :]
-    return rows, law.speed(gap[keep], v_top)
+    return rows, allowed[keep]

@@ -34,6 +34,7 @@ static const double NO_SPEED_LIMIT = 1e3;  /* problem/structure.py */
 static const double BRAKE_SHARE = 0.9;     /* proximity.py */
 static const double MIN_ROW = 1e-6;
 #define MAX_APPROACH 8
+#define LOOKAHEAD 5
 static const double TURN_SHARES[] = {-1.0, -0.5, 0.0, 0.5, 1.0}; /* recovery.py */
 static const double SPEED_SHARES[] = {-1.0, 0.0, 0.5, 1.0};
 #define N_TURNS 5
@@ -472,21 +473,33 @@ static void speed_limits(const mpc_settings* s, const double xi[N + 1][2], const
 
 /* proximity.py: approach_rows, the nearest MAX_APPROACH in order of their gap */
 static int approach_rows(const mpc_settings* s, const mpc_inputs* in, int n_obs,
-                         double rows[][2], double* rhs) {
+                         const double* u_last, double rows[][2], double* rhs) {
   if (!s->proximity) return 0;
   const double e[2] = {cos(in->pose[2]), sin(in->pose[2])};
   double gap[MPC_MAX_OBSTACLES], along[MPC_MAX_OBSTACLES];
   int keep[MPC_MAX_OBSTACLES], n = 0;
+  double limit_of[MPC_MAX_OBSTACLES];
+  const double step = s->tau;
+  const double along_last = e[0] * u_last[0] + e[1] * u_last[1];
+  const double drift[2] = {s->tau * e[0] * along_last, s->tau * e[1] * along_last};
   for (int j = 0; j < n_obs; j++) {
     const double* o = in->obstacles[j];
     keep[j] = 0;
     if (!is_person(o)) continue;
-    const double lx = o[0] - in->pose[0], ly = o[1] - in->pose[1];
-    const double dx = o[0] + s->tau * o[2] - in->pose[0], dy = o[1] + s->tau * o[3] - in->pose[1];
-    const double now = sqrt(lx * lx + ly * ly) - o[4] - s->robot_radius;
-    const double later = sqrt(dx * dx + dy * dy) - o[4] - s->robot_radius;
+    limit_of[j] = INFINITY;
+    gap[j] = INFINITY;
+    for (int k = 0; k <= LOOKAHEAD; k++) {
+      const double tx = o[0] + k * step * o[2], ty = o[1] + k * step * o[3];
+      const double dx = tx - in->pose[0], dy = ty - in->pose[1];
+      const double mx = tx - (in->pose[0] + k * drift[0]), my = ty - (in->pose[1] + k * drift[1]);
+      double g = fmin(sqrt(dx * dx + dy * dy), sqrt(mx * mx + my * my)) - o[4];
+      g = g - s->robot_radius;
+      const double slack = (k > 1 ? k - 1 : 0) * BRAKE_SHARE * s->du_max;
+      limit_of[j] = fmin(limit_of[j], proximity_speed(s, g) + slack);
+      gap[j] = fmin(gap[j], g);
+    }
+    const double lx = o[0] + step * o[2] - in->pose[0], ly = o[1] + step * o[3] - in->pose[1];
     const double norm = sqrt(lx * lx + ly * ly);
-    gap[j] = fmin(now, later);
     along[j] = (lx * e[0] + ly * e[1]) / (norm > 0 ? norm : 1.0);
     keep[j] = gap[j] < s->proximity_zone && fabs(along[j]) > MIN_ROW && norm > 0;
   }
@@ -498,7 +511,7 @@ static int approach_rows(const mpc_settings* s, const mpc_inputs* in, int n_obs,
     keep[best] = 0;
     rows[n][0] = along[best] * e[0];
     rows[n][1] = along[best] * e[1];
-    rhs[n++] = proximity_speed(s, gap[best]);
+    rhs[n++] = limit_of[best];
   }
   return n;
 }
@@ -697,7 +710,7 @@ static void turn_window(const double* pose, double error, const mpc_settings* s,
 static void finish(const mpc_settings* s, const mpc_inputs* in, int n_obs, const mpc_state* st,
                    const double* u, mpc_outputs* out, mpc_state* next) {
   double cmd[2], near[MAX_APPROACH][2], allowed[MAX_APPROACH];
-  const int n_near = approach_rows(s, in, n_obs, near, allowed);
+  const int n_near = approach_rows(s, in, n_obs, st->u_last, near, allowed);
   out->limit_conflict = limit(u, st->u_last, st->u_last2, in->pose[2], s, n_near, near,
                               allowed, cmd);
   memcpy(out->u, cmd, sizeof(cmd));
