@@ -66,7 +66,10 @@ def test_controller_gets_tracked_objects_and_perceived_lines_not_ground_truth(th
     truth = [obstacle_states(sc, k * sc.controller.tau)[0] for k in range(len(obs))]
     errors = [np.linalg.norm(o[0, :4] - t[:4]) for o, t in zip(obs, truth, strict=True)
               if len(o)]
-    assert len(errors) > 0.9 * len(obs)
+    # Seen moving once its velocity has been consistent for moving_hits scans (the 10th
+    # scan here, the pedestrian 10 m away at first), and on every scan after that.
+    first = next(k for k, o in enumerate(obs) if len(o))
+    assert first <= 10 and len(errors) == len(obs) - first
     assert 0 < np.median(errors) < 0.15  # estimates: close to the truth, never equal to it
     walls = [w for _, w in rec.seen]
     assert all(len(w) <= sc.controller.max_obstacle_constraints for w in walls)

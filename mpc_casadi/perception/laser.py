@@ -68,6 +68,18 @@ class Scan:
         return self.origin + r[:, None] * np.stack([np.cos(self.angles), np.sin(self.angles)], 1)
 
 
+def inside_circle(origin, angles, ranges, centre, radius: float) -> np.ndarray:
+    """(n,) whether each beam's return (from ``origin`` (2,) at ``angles`` (n,) [rad],
+    ``ranges`` (n,) [m]) lies closer than ``radius`` [m] to ``centre`` (2,); False for a
+    beam with no return (a non-finite range)."""
+    ranges = np.asarray(ranges, dtype=float)
+    ok = np.isfinite(ranges)
+    r = np.where(ok, ranges, 0.0)
+    pts = np.asarray(origin, dtype=float) + r[:, None] * np.stack(
+        [np.cos(angles), np.sin(angles)], axis=1)
+    return ok & (np.linalg.norm(pts - np.asarray(centre, dtype=float), axis=1) < radius)
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 

@@ -9,6 +9,9 @@ it turns the world (map segments, pedestrian circles) into what the controller t
 
 Clusters that belong to a moving track are left out of the lines (a line would hold a
 pedestrian still over the horizon); everything else, walls and still objects, becomes lines.
+Returns inside the robot's own footprint (a circle of ``footprint_radius`` round the robot's
+centre: its own body, a strut, a hand on the armrest) are no returns, and no object is
+detected there, so the robot never tracks itself.
 The tracker's state goes in and comes out; nothing else is kept. :func:`perceive_scan` is
 the same pass on a scan already taken (the ROS node's), optionally with people tracked
 elsewhere in place of the tracker's objects.
@@ -33,6 +36,9 @@ class PerceptionParams:
     tracker: tracking.TrackerParams = field(default_factory=tracking.TrackerParams)
     n_lines: int = 3
     """Largest number of line constraints passed on (the MPC's slot count)."""
+    footprint_radius: float = 0.0
+    """Returns closer than this to the robot's centre are its own body and ignored, and
+    no object is detected there [m] (``robot.radius``; 0: none ignored)."""
 
 
 @dataclass(frozen=True)
@@ -68,14 +74,19 @@ def perceive(params: PerceptionParams, state: tracking.TrackerState, pose, posit
 
 
 def perceive_scan(params: PerceptionParams, state: tracking.TrackerState, sc: laser.Scan,
-                  position, dt: float, people: np.ndarray | None = None
-                  ) -> tuple[Perception, tracking.TrackerState]:
+                  position, dt: float, people: np.ndarray | None = None,
+                  centre=None) -> tuple[Perception, tracking.TrackerState]:
     """The pass of :func:`perceive` on a scan already taken (a real sensor's).
 
     ``people`` (n, 5) [x, y, vx, vy, r]: moving objects tracked elsewhere (a people
     tracker's topic). They are the pass's ``obstacles`` instead of the tracker's, which is
     left as it was, and the clusters they account for are kept out of the lines.
+    ``centre`` (2,) [m]: the robot's centre, whose footprint is ignored (default: the
+    scan's origin, a laser at the axle's centre).
     """
+    centre = sc.origin if centre is None else np.asarray(centre, dtype=float)
+    if params.footprint_radius > 0:
+        sc = without_footprint(sc, centre, params.footprint_radius)
     seg_params = params.segmentation
     if params.laser.noise_std > seg_params.noise_std:
         seg_params = replace(seg_params, noise_std=params.laser.noise_std)
@@ -83,6 +94,9 @@ def perceive_scan(params: PerceptionParams, state: tracking.TrackerState, sc: la
     free = segmentation.free_edges(clusters, params.laser.n_beams)
     det, det_cluster = tracking.detect_objects(clusters, sc.origin, params.laser.angle_step,
                                                params.tracker.max_diameter, free)
+    if params.footprint_radius > 0 and len(det):  # a ring round the sensor centres on it
+        outside = np.linalg.norm(det[:, :2] - centre, axis=1) > params.footprint_radius
+        det, det_cluster = det[outside], det_cluster[outside]
     is_static = np.ones(len(clusters), dtype=bool)
     if people is None:
         state, track_of = tracking.update(state, det, dt, params.tracker)
@@ -113,3 +127,12 @@ def _explained(clusters: segmentation.Clusters, people: np.ndarray, margin: floa
     for c, (a, b) in enumerate(clusters.bounds):
         out[c] = bool(np.any(np.all(np.abs(gap[a:b]) <= margin, axis=0)))
     return out
+
+
+def without_footprint(sc: laser.Scan, centre, radius: float) -> laser.Scan:
+    """``sc`` with its returns closer than ``radius`` [m] to ``centre`` (2,) made no
+    returns (NaN: no information, REP 117)."""
+    inside = laser.inside_circle(sc.origin, sc.angles, sc.ranges, centre, radius)
+    if not inside.any():
+        return sc
+    return replace(sc, ranges=np.where(inside, np.nan, sc.ranges))

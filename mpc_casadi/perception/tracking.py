@@ -13,6 +13,12 @@ state; nothing is kept anywhere else. Each scan:
    measurement initialises it), its position and radius EWMAs of the measurements;
 4. unmatched detections start tracks; tracks unseen longer than ``max_age`` expire.
 
+A track is a moving object (a person, passed to the controller with its velocity) only
+once it has been seen moving consistently: ``moving_hits`` velocity measurements in a row,
+each at least ``moving_speed`` fast and within ``velocity_tolerance`` of the track's
+estimate. The end of a wall seen at a grazing angle slides and hops along the wall as the
+robot moves; without this it became a phantom walker (docs/perception.md, "Tracking").
+
 ``find_moving_objects`` averages scan ranges with an EWMA and differentiates object
 positions across a bank of scans; here the EWMA acts on the per-track estimates, which is
 the same filter applied after association (docs/algorithm.md).
@@ -60,6 +66,23 @@ class TrackerParams:
     moving_speed: float = 0.15
     """Tracks at least this fast are moving objects; slower ones stay static structure
     (their clusters become lines) [m/s]."""
+    moving_hits: int = 3
+    """Velocity measurements in a row, each at least ``moving_speed`` fast and within
+    ``velocity_tolerance`` of the estimate, before a track is a moving object (the first
+    measurement counts when it is fast). Once moving, an inconsistent measurement takes
+    one back instead of all, so a walker's noisy step does not drop it [-]."""
+    velocity_tolerance: float = 0.5
+    """Largest difference between a velocity measurement and the track's estimate that
+    is consistent [m/s]: above the noise of a walker's measurement (2 cm range noise at a
+    0.2 s period gives about 0.2 m/s), below the hops of a grazing wall's end."""
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.moving_hits, int) and 1 <= self.moving_hits <= 50):
+            raise ValueError(f"tracker moving_hits {self.moving_hits!r}: expected an "
+                             "integer in [1, 50]")
+        if not 0.0 < self.velocity_tolerance <= 10.0:  # also nan
+            raise ValueError(f"tracker velocity_tolerance {self.velocity_tolerance!r}: "
+                             "expected a number in (0, 10] m/s")
 
 
 def _frozen(a) -> np.ndarray:
@@ -87,12 +110,19 @@ class TrackerState:
     hits: np.ndarray
     """Number of detections (k,)."""
     next_id: int = 0
+    steady: np.ndarray | None = None
+    """Consistent fast velocity measurements in a row (k,), at most twice
+    ``moving_hits`` (the reserve of a moving track); None: all zero."""
+
+    def __post_init__(self) -> None:
+        if self.steady is None:
+            object.__setattr__(self, "steady", _frozen(np.zeros(len(self.ids))))
 
     @classmethod
     def empty(cls) -> TrackerState:
         z2, z = np.zeros((0, 2)), np.zeros(0)
         return cls(_frozen(z), _frozen(z2), _frozen(z2), _frozen(z), _frozen(z2), _frozen(z),
-                   _frozen(z), 0)
+                   _frozen(z), 0, _frozen(z))
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -106,7 +136,8 @@ class TrackerState:
 
     def moving(self, params: TrackerParams) -> np.ndarray:
         speed = np.linalg.norm(self.velocity, axis=1)
-        return self.confirmed(params) & (speed >= params.moving_speed)
+        return (self.confirmed(params) & (speed >= params.moving_speed)
+                & (self.steady >= params.moving_hits))
 
     def obstacles(self, params: TrackerParams) -> np.ndarray:
         """Moving objects as the controller takes them: (n, 5) [x, y, vx, vy, radius], the
@@ -178,12 +209,14 @@ def update(state: TrackerState, detections: np.ndarray, dt: float,
 
     position, velocity = pred.copy(), state.velocity.copy()
     radius, measured, hits = state.radius.copy(), state.measured.copy(), state.hits.copy()
+    steady = state.steady.copy()
     if len(rows):
         z = det[cols, :2]
         v_meas = (z - state.measured[rows]) / unseen[rows, None]
         speed = np.linalg.norm(v_meas, axis=1, keepdims=True)
         v_meas *= np.minimum(1.0, params.max_speed / np.maximum(speed, 1e-12))
         first = (state.hits[rows] == 1)[:, None]
+        steady[rows] = _steady(steady[rows], v_meas, velocity[rows], first[:, 0], params)
         ema = (1 - params.ema_velocity) * velocity[rows] + params.ema_velocity * v_meas
         velocity[rows] = np.where(first, v_meas, ema)
         position[rows] = pred[rows] + params.ema_position * (z - pred[rows])
@@ -210,7 +243,22 @@ def update(state: TrackerState, detections: np.ndarray, dt: float,
         unseen=_frozen(np.concatenate([unseen[alive], np.zeros(n_new)])),
         hits=_frozen(np.concatenate([hits[alive], np.ones(n_new)])),
         next_id=state.next_id + n_new,
+        steady=_frozen(np.concatenate([steady[alive], np.zeros(n_new)])),
     )
     out = np.full(len(det_in), -1, dtype=int)
     out[finite] = track_of
     return state, out
+
+
+def _steady(steady: np.ndarray, v_meas: np.ndarray, estimate: np.ndarray, first: np.ndarray,
+            params: TrackerParams) -> np.ndarray:
+    """The new count of consistent fast velocity measurements (see
+    :attr:`TrackerParams.moving_hits`): +1 for a measurement at least ``moving_speed``
+    fast and within ``velocity_tolerance`` of ``estimate`` (the first one: fast is
+    enough), else back to 0, or one back for a track already moving."""
+    fast = np.linalg.norm(v_meas, axis=1) >= params.moving_speed
+    close = np.linalg.norm(v_meas - estimate, axis=1) <= params.velocity_tolerance
+    good = fast & (close | first)
+    moving = steady >= params.moving_hits
+    worse = np.where(moving, steady - 1, 0)
+    return np.where(good, np.minimum(steady + 1, 2 * params.moving_hits), worse)

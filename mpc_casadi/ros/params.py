@@ -106,6 +106,9 @@ class NodeParams:
     scenario's ``sensor.noise_std``). [0]"""
     track_max_age: Seconds = 3.0
     """A track unseen for longer than this expires [s] (``sensor.track_max_age``). [3]"""
+    track_moving_hits: Annotated[int, Field(ge=1, le=50)] = 3
+    """Consistent velocity measurements in a row before a track is a moving object
+    (``sensor.track_moving_hits``). [3]"""
     cache_dir: str = ""
     """Folder of compiled solvers; empty: ``$MPC_CASADI_CODEGEN_CACHE`` or the cache
     folder. [""]"""
@@ -210,7 +213,8 @@ def scenario_of(params: NodeParams) -> Scenario:
             goal_tolerance=params.xy_goal_tolerance),
         robot=params.robot, controller=params.controller, avoidance=params.avoidance,
         sensor=SensorConfig(mode="laser", noise_std=params.scan_noise_std,
-                            track_max_age=params.track_max_age))
+                            track_max_age=params.track_max_age,
+                            track_moving_hits=params.track_moving_hits))
 
 
 def _plain(value: Any) -> Any:
@@ -235,6 +239,7 @@ def params_of_scenario(scenario: Scenario, node: str = "mpc_casadi_controller",
         "people_topic": "people" if s.mode == "ground_truth" else "",
         "scan_noise_std": s.noise_std,
         "track_max_age": s.track_max_age,
+        "track_moving_hits": s.track_moving_hits,
         "robot": dataclasses.asdict(scenario.robot),
         "controller": dataclasses.asdict(scenario.controller),
         "avoidance": dataclasses.asdict(scenario.avoidance),

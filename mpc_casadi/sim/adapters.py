@@ -79,8 +79,10 @@ def perception_params(scenario: Scenario) -> pipeline.PerceptionParams | None:
     return pipeline.PerceptionParams(
         laser=laser_spec(scenario),
         segmentation=segmentation.SegmentationParams(noise_std=s.noise_std),
-        tracker=tracking.TrackerParams(max_age=s.track_max_age),
+        tracker=tracking.TrackerParams(max_age=s.track_max_age,
+                                        moving_hits=s.track_moving_hits),
         n_lines=scenario.controller.max_obstacle_constraints,
+        footprint_radius=scenario.robot.radius,
     )
 
 

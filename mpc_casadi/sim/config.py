@@ -182,6 +182,10 @@ class SensorConfig:
     """``laser``: probability that a beam returns nothing [0-1)."""
     track_max_age: Positive = 3.0
     """``laser``: a track unseen (hidden or partly hidden) for longer than this expires [s]."""
+    track_moving_hits: Annotated[int, Field(ge=1, le=50)] = 3
+    """``laser``: velocity measurements in a row, each consistent with the track's
+    estimate, before a track is a moving object [-] (no phantom walker from the end of a
+    wall seen at a grazing angle: docs/perception.md, "Tracking")."""
 
 
 @dataclass(config=_STRICT)
