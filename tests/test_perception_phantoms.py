@@ -58,7 +58,9 @@ def test_hopping_detections_are_not_moving_but_steady_ones_are():
     hops = tracking.TrackerState.empty()
     walks = tracking.TrackerState.empty()
     rng = np.random.default_rng(3)
-    for k in range(30):  # a wall's end hopping 0.25 m back and forth; a walker at 1 m/s (1 cm noise: a detection averages its beams)
+    # a wall's end hopping 0.25 m back and forth; a walker at 1 m/s (1 cm noise: a
+    # detection averages its beams)
+    for k in range(30):
         hop = 0.25 * (k % 2) + 0.02 * k
         hops, _ = tracking.update(hops, np.array([[2.0 + hop, 1.0, 0.2]]), DT, params)
         walks, _ = tracking.update(walks, np.array([[2.0 + DT * k + rng.normal(0, 0.01),
@@ -86,7 +88,7 @@ def test_returns_inside_the_footprint_are_ignored_and_a_ring_makes_no_track(offs
     params = pipeline.PerceptionParams(laser=spec, footprint_radius=0.4)
     state = tracking.TrackerState.empty()
     strut = np.array([[[1.2, -2.3], [1.2, -1.7]]])
-    for k in range(10):
+    for _ in range(10):
         ring = laser.Scan(origin, spec.beam_angles() + 0.3, np.full(spec.n_beams, 3.0))
         sc = laser.scan(spec, [*origin, 0.3], strut, np.zeros((0, 3)), None)
         both = laser.Scan(origin, sc.angles, np.minimum(sc.ranges, ring.ranges))
