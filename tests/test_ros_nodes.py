@@ -154,7 +154,7 @@ def _braking_checks(loop: Loop, scenario, kind: str) -> None:
     u = np.array([s["u"] for s in loop.status])
     assert np.all(np.abs(np.diff(u, axis=0)) <= du_max * (1 + 1e-9) + 1e-12)
     held = np.array([s["outcome"] == "HOLD" for s in loop.status])
-    assert held.sum() >= 5 and all(kind in s["reason"] for s in np.array(loop.status)[held])
+    assert held.sum() >= 5 and all(kind in s["detail"] for s in np.array(loop.status)[held])
     first, last = np.flatnonzero(held)[[0, -1]]
     assert np.linalg.norm(u[first - 1]) > 0.2  # it was driving
     speeds = np.linalg.norm(u[first:last + 1], axis=1)

@@ -14,6 +14,7 @@ from mpc_casadi.codegen.anchor import CAnchorGenerator
 from mpc_casadi.control.c_step import CController
 from mpc_casadi.control.controller import Outcome
 from mpc_casadi.perception import laser
+from mpc_casadi.ros.inputs import Reason
 from mpc_casadi.ros.params import from_parameters, scenario_of
 from mpc_casadi.ros.pilot import Pilot, PoseHistory
 from mpc_casadi.sim import adapters
@@ -41,7 +42,7 @@ def test_the_plans_end_stops_the_robot_within_the_acceleration_limit_and_says_so
         pose = rk4_unicycle(pose, tick.v, tick.omega, tau, 10)
     u = np.array([t.out.u for t in ticks])
     assert np.all(np.abs(np.diff(u, axis=0)) <= a_max * tau * (1 + 1e-9))
-    ends = [i for i, t in enumerate(ticks) if t.reason == "the plan's end is reached"]
+    ends = [i for i, t in enumerate(ticks) if t.reason is Reason.PLAN_END]
     assert ends and ends == list(range(ends[0], len(ticks)))  # it stays stopped
     assert all(ticks[i].outcome == Outcome.HOLD for i in ends)
     assert [t.log for t in ticks if t.log] == ["braking: the plan's end is reached"]

@@ -76,6 +76,17 @@ def params_files(ros_args: list[str]) -> list[str]:
     return [ros_args[i + 1] for i, a in enumerate(ros_args[:-1]) if a == "--params-file"]
 
 
+def cli_params(ros_args: list[str]) -> frozenset[str]:
+    """The parameter names set on the command line (``-p name:=value``, ``--param``,
+    also ``-p node:name:=value``)."""
+    out = set()
+    for flag, value in zip(ros_args[:-1], ros_args[1:], strict=True):
+        if flag in ("-p", "--param") and ":=" in value:
+            name = value.split(":=", 1)[0]
+            out.add(name.rsplit(":", 1)[-1])
+    return frozenset(out)
+
+
 def params_source(ros_args: list[str]) -> str:
     """The params file named in the ROS arguments (the last one), for error lines."""
     files = params_files(ros_args)
@@ -120,7 +131,8 @@ def _ros(args, ros_args: list[str]) -> int:
     executor = SingleThreadedExecutor()
     try:
         if args.command == "controller":
-            node = controller_node.ControllerNode(source=params_source(ros_args))
+            node = controller_node.ControllerNode(source=params_source(ros_args),
+                                                 cli=cli_params(ros_args))
             if files and not sections_for(files, node.get_fully_qualified_name()):
                 raise UserError(f"{', '.join(map(short_path, files))}: no ros__parameters for "
                                 f"node {node.get_fully_qualified_name()!r} (nor '/**'); "

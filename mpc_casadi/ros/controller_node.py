@@ -4,11 +4,17 @@
   error line and the transition fails, so the node never activates), the compiled solver
   is built or loaded (one log line says which, or why it runs in-process), the topics
   are created;
-* ``activate``: the control timer starts at ``controller_frequency`` (with
+* ``activate``: the controller ramps up from rest (a zero was the last command published)
+  and the control timer starts at ``controller_frequency`` (with
   ``step_on_scan``, each scan's arrival makes the step, and the timer steps only when
   scans have stopped, to brake);
 * ``deactivate``: a zero command is published and the timer stops;
 * ``cleanup``: topics, timer and solver are released.
+
+Every way out publishes a zero command: deactivate, shutdown (Ctrl-C, SIGTERM), and an
+error in a step (which brakes within the acceleration limit instead, and logs one line).
+A message the node cannot use (``inputs.py``) is refused with one log line, and the robot
+holds until a usable one comes.
 
 Subscribes ``plan`` (nav_msgs/Path, transient-local unless ``plan_transient_local:
 false``), ``odom`` (nav_msgs/Odometry) and ``scan`` (sensor_msgs/LaserScan), both with
@@ -25,6 +31,7 @@ from __future__ import annotations
 import json
 import time
 
+import numpy as np
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -40,6 +47,7 @@ from . import convert
 from .markers import markers
 from .params import NodeParams, from_parameters, scenario_of
 from .pilot import Pilot, Tick
+from .status import status
 
 NODE_NAME = "mpc_casadi_controller"
 _SUCCESS, _FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
@@ -57,10 +65,14 @@ def solver_line(params: NodeParams, notes: list[str]) -> str:
 class ControllerNode(LifecycleNode):
     """The MPC on a robot's topics; ``source`` names the params file in error lines."""
 
-    def __init__(self, name: str = NODE_NAME, source: str = "parameters", **kwargs):
+    def __init__(self, name: str = NODE_NAME, source: str = "parameters",
+                 cli: frozenset[str] = frozenset(), **kwargs):
         super().__init__(name, automatically_declare_parameters_from_overrides=True,
                          **kwargs)
         self.source = source
+        self.cli = cli
+        """Parameters given on the command line (``-p``), named so in error lines."""
+        self._failing = False
         self.error: str | None = None
         """Why ``configure`` failed (one line), for the command's exit status."""
         self.params: NodeParams | None = None
@@ -75,7 +87,7 @@ class ControllerNode(LifecycleNode):
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         values = {name: p.value for name, p in self.get_parameters_by_prefix("").items()}
         try:
-            params = from_parameters(values, self.source)
+            params = from_parameters(values, self.source, self.cli)
         except ScenarioError as err:
             self.error = str(err)
             self.get_logger().error(self.error)
@@ -96,6 +108,7 @@ class ControllerNode(LifecycleNode):
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         result = super().on_activate(state)
+        self.pilot.restart()  # deactivate published zero: ramp up from it
         self._control_timer = self.create_timer(1.0 / self.params.frequency, self._tick)
         self.get_logger().info(f"active: control timer at {self.params.frequency:g} Hz")
         return result
@@ -116,6 +129,12 @@ class ControllerNode(LifecycleNode):
             self._publish_command(0.0, 0.0)
         self._release()
         return super().on_shutdown(state)
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if self._control_timer is not None:
+            self._stop_timer()
+            self._publish_command(0.0, 0.0)
+        return super().on_error(state)
 
     def _stop_timer(self) -> None:
         if self._control_timer is not None:
@@ -163,8 +182,8 @@ class ControllerNode(LifecycleNode):
     def _on_scan(self, msg: LaserScan) -> None:
         try:
             spec, ranges = convert.scan_ranges(msg, self.params.scan_noise_std)
-        except ValueError as err:
-            self.get_logger().warning(f"scan ignored: {err}", throttle_duration_sec=10.0)
+        except ValueError as err:  # the tick's "braking:" line says why, once
+            self.pilot.refuse("scan", str(err))
             return
         stamp = convert.seconds(msg.header.stamp)
         age = self.get_clock().now().nanoseconds * 1e-9 - stamp  # transit, on one clock
@@ -184,7 +203,9 @@ class ControllerNode(LifecycleNode):
     def _on_plan(self, msg: Path) -> None:
         points = convert.path_points(msg)
         self.pilot.plan(msg.header.frame_id, points)
-        self.get_logger().info(f"plan of {len(points)} poses in frame {msg.header.frame_id!r}")
+        if np.all(np.isfinite(points)):  # a refused one: the tick's "braking:" line
+            self.get_logger().info(f"plan of {len(points)} poses in frame "
+                                   f"{msg.header.frame_id!r}")
 
     # -- the step -------------------------------------------------------------------------
     def _publish_command(self, v: float, omega: float) -> None:
@@ -204,8 +225,16 @@ class ControllerNode(LifecycleNode):
     def _step(self) -> None:
         now = self.get_clock().now().nanoseconds
         self._last_step = now * 1e-9
-        tick = self.pilot.tick(now * 1e-9)
-        if tick.log is not None and tick.log.startswith("braking"):
+        try:
+            tick = self.pilot.tick(now * 1e-9)
+            self._failing = False
+        except Exception as err:  # brake, say so once, and stay alive
+            tick = self._failed(now, err)
+            if tick is None:
+                return
+        if tick.log is not None and tick.log.startswith("braking: internal error"):
+            self.get_logger().error(tick.log)
+        elif tick.log is not None and tick.log.startswith("braking"):
             self.get_logger().warning(tick.log)
         elif tick.log is not None:  # rclpy wants one severity per call site
             self.get_logger().info(tick.log)
@@ -221,6 +250,19 @@ class ControllerNode(LifecycleNode):
         self._pubs["status"].publish(String(data=json.dumps(status(tick, now, latency,
                                                                    transit))))
 
+    def _failed(self, now: int, err: Exception) -> Tick | None:
+        """After a step raised: the braking tick, or None with a zero command published
+        when even braking fails (no odometry yet, say)."""
+        first, self._failing = not self._failing, True
+        try:
+            return self.pilot.failed(now * 1e-9, err)  # its "braking:" line says why, once
+        except Exception:
+            if first:
+                self.get_logger().error(f"internal error in the step ({type(err).__name__}: "
+                                        f"{err}); zero command")
+            self._publish_command(0.0, 0.0)
+            return None
+
     def _publish_views(self, now: int, tick: Tick) -> None:
         frame = self.pilot.frame
         out = tick.out
@@ -232,30 +274,3 @@ class ControllerNode(LifecycleNode):
         self._pubs["markers"].publish(markers(now, frame, tick.obstacles, out.planes,
                                               tick.p, tick.record))
 
-
-def status(tick: Tick, now: int, latency_ms: float | None = None,
-           transit_ms: float | None = None) -> dict:
-    """The ``~/status`` object of a step: ``outcome`` (``Outcome`` name, null before any
-    odometry), ``stuck`` (progress along the plan has stalled: sim/stall.py), ``reason``
-    it brakes ("" when it follows the plan), the command, the
-    largest ``slack`` of an accepted answer, ``solve_ms`` (anchor points and controller
-    step), ``perception_ms``, ``scan_stamp`` [s], and, when this step was the first to use
-    that scan, ``latency_ms`` (from its arrival to this command) and ``transit_ms`` (from
-    its stamp to its arrival, by the node's clock)."""
-    out = tick.out
-    solved = out is not None and out.outcome in (Outcome.SOLVED, Outcome.RECOVERY)
-    return {
-        "stamp": now * 1e-9,
-        "outcome": None if tick.outcome is None else tick.outcome.name,
-        "stuck": tick.stuck,
-        "reason": tick.reason,
-        "v": tick.v, "omega": tick.omega,
-        "u": None if out is None else [float(x) for x in out.u],
-        "published": tick.publish,
-        "slack": float(out.result.slack.max(initial=0.0)) if solved else 0.0,
-        "solve_ms": tick.step_ms,
-        "perception_ms": tick.perception_ms,
-        "scan_stamp": tick.scan_stamp,
-        "latency_ms": latency_ms,
-        "transit_ms": transit_ms,
-    }

@@ -21,6 +21,10 @@ from sensor_msgs.msg import LaserScan, PointCloud2, PointField
 from std_msgs.msg import Header
 
 from ..perception.laser import LaserSpec
+from .inputs import finite_header
+
+#: Most beams a scan may have (0.01 degree apart).
+MAX_BEAMS = 36000
 
 #: The fields of a people cloud, in order, each a float64.
 PEOPLE_FIELDS = ("x", "y", "vx", "vy", "radius", "id")
@@ -74,19 +78,32 @@ def laser_scan(nanoseconds: int, frame: str, spec: LaserSpec, ranges) -> LaserSc
 
 def scan_ranges(msg: LaserScan, noise_std: float = 0.0) -> tuple[LaserSpec, np.ndarray]:
     """The scan as a full circle of evenly spaced beams in the sensor's order: its
-    :class:`LaserSpec` and ranges (n,) [m], ``inf`` for no return, a beam outside the
-    message's arc, or a reading outside [range_min, range_max] (REP 117)."""
-    if not (msg.angle_increment > 0 and math.isfinite(msg.angle_increment)):
-        raise ValueError(f"angle_increment {msg.angle_increment!r}; expected > 0")
+    :class:`LaserSpec` and ranges (n,) [m] after REP 117 (``inputs.py``): finite for a
+    return, ``+inf`` for no return within range (``+inf``, or at or above ``range_max``),
+    NaN for no information (NaN, ``-inf``, below ``range_min``, or a beam outside the
+    message's arc). Raises ValueError (one line) for header numbers it cannot use."""
+    bad = finite_header(angle_min=msg.angle_min, angle_increment=msg.angle_increment,
+                        range_min=msg.range_min, range_max=msg.range_max)
+    if bad:
+        raise ValueError(bad)
+    if not msg.angle_increment >= 2.0 * math.pi / MAX_BEAMS:
+        raise ValueError(f"scan refused: angle_increment {msg.angle_increment!r}; expected "
+                         f"at least 2 pi / {MAX_BEAMS}")
+    if not msg.range_max > max(msg.range_min, 0.0):
+        raise ValueError(f"scan refused: range_max {msg.range_max!r}; expected above "
+                         f"range_min and 0")
     n = max(1, round(2.0 * math.pi / msg.angle_increment))
-    spec = LaserSpec(range_max=float(msg.range_max) if msg.range_max > 0 else 1e3,
-                     resolution_deg=360.0 / n, noise_std=noise_std)
+    spec = LaserSpec(range_max=float(msg.range_max), resolution_deg=360.0 / n,
+                     noise_std=noise_std)
     got = np.asarray(msg.ranges, dtype=float)
-    ok = np.isfinite(got) & (got >= msg.range_min) & (got <= msg.range_max)
+    with np.errstate(invalid="ignore"):
+        hit = (got >= msg.range_min) & (got < msg.range_max) & (got > 0)  # NaN: False
+        free = got >= msg.range_max  # +inf too
     angles = msg.angle_min + msg.angle_increment * np.arange(len(got))
     beam = np.round((angles + math.pi) / spec.angle_step).astype(int) % n
-    ranges = np.full(n, np.inf)
-    ranges[beam[ok]] = got[ok]
+    ranges = np.full(n, np.nan)
+    ranges[beam[free]] = np.inf
+    ranges[beam[hit]] = got[hit]
     return spec, ranges
 
 

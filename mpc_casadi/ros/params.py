@@ -167,29 +167,46 @@ def flat(nested: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def _validated(data: dict[str, Any], source: str) -> NodeParams:
+#: How an error line names a value given on the command line.
+COMMAND_LINE = "-p (command line)"
+
+
+def _origin(key: str, source: str, cli: frozenset[str]) -> str:
+    """Where the value of ``key`` (dotted; a section's key names its section's values
+    too) came from: the command line's ``-p`` or ``source`` (the params file)."""
+    given = key in cli or any(name.startswith(key + ".") for name in cli) or any(
+        key.startswith(name + ".") for name in cli)
+    return COMMAND_LINE if key and given else source
+
+
+def _validated(data: dict[str, Any], source: str, cli: frozenset[str]) -> NodeParams:
     problem = not_plain(data)
     if problem:
         raise ScenarioError(f"{source}: {problem}")
     try:
         return _ADAPTER.validate_json(json.dumps(data), strict=True)
     except ValidationError as err:
-        raise ScenarioError(describe(source, err)) from None
+        loc = ".".join(str(p) for p in err.errors()[0]["loc"] if isinstance(p, str))
+        raise ScenarioError(describe(_origin(loc, source, cli), err)) from None
 
 
-def from_parameters(values: dict[str, Any], source: str = "parameters") -> NodeParams:
+def from_parameters(values: dict[str, Any], source: str = "parameters",
+                    cli: frozenset[str] = frozenset()) -> NodeParams:
     """The node's parameters from ``{name: value}`` (ROS's own dropped); raise
-    :class:`~mpc_casadi.sim.scenario_file.ScenarioError` with one line naming ``source``
-    (the params file), the key and what was expected."""
+    :class:`~mpc_casadi.sim.scenario_file.ScenarioError` with one line naming where the
+    value came from (``-p`` for the names in ``cli``, else ``source``: the params file),
+    the key and what was expected."""
     ours = {k: v for k, v in values.items()
             if k not in ROS_OWN and not k.startswith(ROS_OWN_PREFIXES)}
-    params = _validated(_nested(ours, source), source)
+    params = _validated(_nested(ours, source), source, cli)
+    rate_from = COMMAND_LINE if {"controller_frequency", "controller.tau"} & cli else source
+    radius_from = COMMAND_LINE if {"robot_radius", "robot.radius"} & cli else source
     given_tau = "controller.tau" in ours
     if params.controller_frequency is not None:
         tau = 1.0 / params.controller_frequency
         if given_tau and not math.isclose(tau, params.controller.tau, rel_tol=1e-9):
             raise ScenarioError(
-                f"{source}: controller_frequency: {params.controller_frequency:g} Hz "
+                f"{rate_from}: controller_frequency: {params.controller_frequency:g} Hz "
                 f"disagrees with controller.tau = {params.controller.tau:g} s; expected "
                 "1 / controller.tau, or only one of them")
         params = dataclasses.replace(
@@ -197,7 +214,7 @@ def from_parameters(values: dict[str, Any], source: str = "parameters") -> NodeP
     if params.robot_radius is not None:
         if "robot.radius" in ours and params.robot_radius != params.robot.radius:
             raise ScenarioError(
-                f"{source}: robot_radius: {params.robot_radius:g} m disagrees with "
+                f"{radius_from}: robot_radius: {params.robot_radius:g} m disagrees with "
                 f"robot.radius = {params.robot.radius:g} m; expected the same, or only one")
         params = dataclasses.replace(
             params, robot=dataclasses.replace(params.robot, radius=params.robot_radius))

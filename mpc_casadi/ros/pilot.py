@@ -6,9 +6,11 @@ from its control timer. A tick is the closed loop's step (``sim/loop.py``) on th
 data:
 
 1. the watchdogs: odometry older than ``odom_timeout``, a scan (or people message) older
-   than ``scan_timeout``, no plan, or a plan in a frame other than the odometry's: brake
-   within the acceleration limit (:attr:`Outcome.HOLD`); the reason is given once, when
-   it starts, and once when it clears;
+   than ``scan_timeout``, no plan, a plan in a frame other than the odometry's, or a
+   refused message (``inputs.py``): brake within the acceleration limit
+   (:attr:`Outcome.HOLD`); a blind laser (``inputs.ScanWatch``): the same as
+   :attr:`Outcome.BLIND`; the reason (:class:`~.inputs.Reason`) is given once, when it
+   starts, and once when it clears;
 2. a scan not yet used is perceived (segmentation, lines, and our tracker or the people
    given) with the laser's pose at the scan's stamp (odometry interpolated);
 3. the plan's window at t = k tau, k the steps taken on this plan (a braking step does
@@ -36,16 +38,24 @@ from ..perception.tracking import TrackerState
 from ..sim import adapters
 from ..sim.reference import Follower
 from ..sim.stall import Stall
+from .inputs import Reason, ScanCount, ScanWatch, count, refusal
 from .params import NodeParams, scenario_of
 
 #: Odometry kept to place a scan at its own stamp [messages].
 POSE_HISTORY = 400
 #: What the log says when a reason to brake clears, by its kind.
-_BACK = {"odometry": "odometry is back", "scan": "the scan is back",
-         "people": "people messages are back",
-         "people frame": "people come in the odometry's frame",
-         "plan": "a plan arrived", "plan frame": "the plan is in the odometry's frame",
-         "end": "a new plan arrived"}
+_BACK = {Reason.NO_ODOMETRY: "odometry is back", Reason.ODOMETRY_STALE: "odometry is back",
+         Reason.ODOMETRY_REFUSED: "a usable odometry arrived",
+         Reason.NO_SCAN: "the scan is back", Reason.SCAN_STALE: "the scan is back",
+         Reason.SCAN_REFUSED: "a usable scan arrived",
+         Reason.SCAN_INVALID: "the scan has returns again",
+         Reason.SCAN_EMPTY: "the scan has returns again",
+         Reason.NO_PEOPLE: "people messages are back",
+         Reason.PEOPLE_STALE: "people messages are back",
+         Reason.PEOPLE_FRAME: "people come in the odometry's frame",
+         Reason.NO_PLAN: "a plan arrived", Reason.PLAN_REFUSED: "a usable plan arrived",
+         Reason.PLAN_FRAME: "the plan is in the odometry's frame",
+         Reason.PLAN_END: "a new plan arrived", Reason.ERROR: "the step runs again"}
 
 
 class PoseHistory:
@@ -99,8 +109,8 @@ class Tick:
     """Command [rad/s]."""
     outcome: Outcome | None
     """What made it; None: nothing to command (no odometry yet)."""
-    reason: str
-    """Why the node brakes ("" when it follows the plan)."""
+    reason: Reason
+    """Why the node brakes (``Reason.NONE`` when it follows the plan)."""
     out: StepOutput | None
     window: np.ndarray | None
     """The reference the MPC tracked (N+1, 2): T_new with anchor points."""
@@ -121,6 +131,12 @@ class Tick:
     """Publish the command: a plan is being followed, or the robot is not yet at rest."""
     stuck: bool = False
     """Progress along the plan has stalled (``controller.stall``, sim/stall.py)."""
+    detail: str = ""
+    """The reason in words, with its numbers (for people, not for parsing)."""
+    ages: tuple[float | None, float | None, float | None] = (None, None, None)
+    """Ages of the newest odometry, scan and people message at the tick [s]."""
+    scan_count: ScanCount | None = None
+    """How the newest scan's beams read (REP 117)."""
 
 
 class Pilot:
@@ -144,8 +160,24 @@ class Pilot:
         self._plan: _Plan | None = None
         self._sensed = (np.zeros((0, 5)), np.zeros(0, dtype=int), np.zeros((0, 2, 2)), None)
         self._used_scan: float | None = None
-        self._kind = ""
+        self._kind = Reason.NONE
         self._moved = False
+        self._refused: dict[str, str] = {}
+        """A refused message's line, by topic (odometry, scan, plan), until a usable one."""
+        self.watch = ScanWatch(params.scan_timeout)
+        x, y, yaw = params.laser_pose
+
+    def restart(self) -> None:
+        """Re-activation: the command last published was zero, so ramp up from it."""
+        self.state = self.ctrl.initial_state()
+        self._moved = False
+
+    def refuse(self, topic: str, line: str) -> None:
+        """A message of ``topic`` (odometry, scan, plan) refused (``line`` says why): the
+        robot holds until a usable one comes."""
+        self._refused[topic] = line
+        if topic == "plan":
+            self._plan = None
 
     @property
     def frame(self) -> str:
@@ -154,18 +186,36 @@ class Pilot:
 
     # -- what arrived --------------------------------------------------------------------
     def odometry(self, stamp: float, frame: str, pose: np.ndarray) -> None:
+        """An axle pose (3,) [m, m, rad]; refused if not finite (the last one is kept)."""
+        bad = refusal(np.append(pose, stamp), "odometry")
+        if bad:
+            return self.refuse("odometry", bad)
+        self._refused.pop("odometry", None)
         self._odom = (stamp, frame, np.asarray(pose, dtype=float))
         self.poses.add(stamp, pose)
 
     def scan(self, stamp: float, spec: laser.LaserSpec, ranges: np.ndarray) -> None:
-        """A scan in the sensor's beam order (``convert.scan_ranges``)."""
+        """A scan in the sensor's beam order (``convert.scan_ranges``: finite a return,
+        +inf free, NaN invalid); returns inside the robot's footprint become invalid."""
+        x, y, yaw = self.params.laser_pose
+        angles = spec.beam_angles() + yaw
+        inside = laser.inside_circle((x, y), angles, ranges, (0.0, 0.0),
+                                     self.params.robot.radius)
+        ranges = np.where(inside, np.nan, ranges)
+        self._refused.pop("scan", None)
         self._scan = (stamp, spec, ranges)
+        self.watch.add(stamp, count(ranges))
 
     def people(self, stamp: float, frame: str, people: np.ndarray, ids: np.ndarray) -> None:
         self._people = (stamp, frame, people, ids)
 
     def plan(self, frame: str, waypoints: np.ndarray) -> None:
-        """A new plan (M, 2) [m]: followed from its start at the next tick; none if empty."""
+        """A new plan (M, 2) [m]: followed from its start at the next tick; none if empty;
+        refused if a number is not finite (the robot holds)."""
+        bad = refusal(np.asarray(waypoints, dtype=float).reshape(-1, 2), "plan")
+        if bad:
+            return self.refuse("plan", bad)
+        self._refused.pop("plan", None)
         if len(waypoints) == 0:
             self._plan = None
             return
@@ -176,35 +226,47 @@ class Pilot:
         self._plan = _Plan(frame, follower, anchor, stall)
 
     # -- the step -----------------------------------------------------------------------
-    def _stale(self, now: float) -> tuple[str, str]:
-        """Why the node cannot follow the plan now: (kind, text), ("", "") if it can."""
+    def _stale(self, now: float) -> tuple[Reason, str]:
+        """Why the node cannot follow the plan now: (reason, text), (NONE, "") if it can."""
         prm = self.params
         odom_stamp, odom_frame, _ = self._odom
+        if "odometry" in self._refused:
+            return Reason.ODOMETRY_REFUSED, self._refused["odometry"]
         if now - odom_stamp > prm.odom_timeout:
-            return "odometry", (f"odometry is {now - odom_stamp:.2f} s old (odom_timeout "
-                                f"{prm.odom_timeout:g} s)")
+            return Reason.ODOMETRY_STALE, (f"odometry is {now - odom_stamp:.2f} s old "
+                                           f"(odom_timeout {prm.odom_timeout:g} s)")
+        if "scan" in self._refused:
+            return Reason.SCAN_REFUSED, self._refused["scan"]
         if self._scan is None:
-            return "scan", "no scan yet"
+            return Reason.NO_SCAN, "no scan yet"
         if now - self._scan[0] > prm.scan_timeout:
-            return "scan", (f"the scan is {now - self._scan[0]:.2f} s old (scan_timeout "
-                            f"{prm.scan_timeout:g} s)")
+            return Reason.SCAN_STALE, (f"the scan is {now - self._scan[0]:.2f} s old "
+                                       f"(scan_timeout {prm.scan_timeout:g} s)")
+        blind = self.watch.blind(self._scan[0])
+        if blind is not None:
+            c = self.watch.counted
+            return blind, (f"{blind.value} ({c.invalid} invalid, {c.free} free of "
+                           f"{c.invalid + c.free} beams)")
         if prm.people_topic:
             if self._people is None:
-                return "people", "no people message yet"
+                return Reason.NO_PEOPLE, "no people message yet"
             if now - self._people[0] > prm.scan_timeout:
-                return "people", (f"the people message is {now - self._people[0]:.2f} s old "
-                                  f"(scan_timeout {prm.scan_timeout:g} s)")
+                return Reason.PEOPLE_STALE, (f"the people message is "
+                                             f"{now - self._people[0]:.2f} s old "
+                                             f"(scan_timeout {prm.scan_timeout:g} s)")
             if self._people[1] != odom_frame:
-                return "people frame", (f"people in frame {self._people[1]!r}, odometry in "
-                                        f"{odom_frame!r} (no tf here)")
+                return Reason.PEOPLE_FRAME, (f"people in frame {self._people[1]!r}, "
+                                             f"odometry in {odom_frame!r} (no tf here)")
+        if "plan" in self._refused:
+            return Reason.PLAN_REFUSED, self._refused["plan"]
         if self._plan is None:
-            return "plan", "no plan"
+            return Reason.NO_PLAN, "no plan"
         if self._plan.frame != odom_frame:
-            return "plan frame", (f"the plan is in frame {self._plan.frame!r}, odometry in "
-                                  f"{odom_frame!r} (no tf here)")
+            return Reason.PLAN_FRAME, (f"the plan is in frame {self._plan.frame!r}, "
+                                       f"odometry in {odom_frame!r} (no tf here)")
         if self._plan.done:
-            return "end", "the plan's end is reached"
-        return "", ""
+            return Reason.PLAN_END, "the plan's end is reached"
+        return Reason.NONE, ""
 
     def _perceive(self, p: np.ndarray) -> float:
         """Perceive the newest scan if it is new; returns the time it took [ms]."""
@@ -222,38 +284,49 @@ class Pilot:
         people, ids = (self._people[2], self._people[3]) if self.params.people_topic else (
             None, None)
         out, self.tracker = pipeline.perceive_scan(params, self.tracker, placed, p,
-                                                   max(dt, 1e-6), people)
+                                                   max(dt, 1e-6), people,
+                                                   centre=pose[:2])
         if ids is None:
             ids = np.arange(len(out.obstacles))
         self._sensed = (out.obstacles, ids, out.segments, stamp)
         self._used_scan = stamp
         return 1e3 * (time.perf_counter() - start)
 
-    def _reasoned(self, kind: str, reason: str) -> str | None:
+    def _reasoned(self, kind: Reason, reason: str) -> str | None:
         """The line to log when the reason to brake changes (begins, clears, or becomes
         another), else None: a reason is told once, not every step."""
         before, self._kind = self._kind, kind
         if kind == before:
             return None
-        return f"braking: {reason}" if kind else f"resuming: {_BACK[before]}"
+        if kind is Reason.NONE:
+            return f"resuming: {_BACK[before]}"
+        return f"braking: {reason}"
+
+    def _ages(self, now: float) -> tuple[float | None, float | None, float | None]:
+        return tuple(None if m is None else now - m[0]
+                     for m in (self._odom, self._scan, self._people))
 
     def tick(self, now: float) -> Tick:
         """The step at time ``now`` [s] (the node's clock)."""
         empty = np.zeros((0, 5))
         if self._odom is None:
-            return Tick(0.0, 0.0, None, "no odometry yet", None, None, None, empty, None, 0.0,
-                        0.0, None, self._reasoned("odometry", "no odometry yet"), False)
+            kind, text = ((Reason.ODOMETRY_REFUSED, self._refused["odometry"])
+                          if "odometry" in self._refused else
+                          (Reason.NO_ODOMETRY, "no odometry yet"))
+            return Tick(0.0, 0.0, None, kind, None, None, None, empty, None, 0.0, 0.0, None,
+                        self._reasoned(kind, text), False, detail=text,
+                        ages=self._ages(now), scan_count=self.watch.counted)
         pose = self._odom[2]
         p = point_position(pose, self.ctrl.settings.epsilon)
         kind, reason = self._stale(now)
         plan = self._plan
         perception_ms, window, record, stuck = 0.0, None, None, False
-        if not kind:
+        if kind is Reason.NONE:
             perception_ms = self._perceive(p)
             t = plan.steps * self.ctrl.settings.tau
             window, plan.goal_index, plan.done = plan.follower.follow(t, p, plan.goal_index)
             if plan.done:
-                kind, reason = "end", "the plan's end is reached"
+                kind, reason = Reason.PLAN_END, "the plan's end is reached"
             else:
                 stuck = plan.stall.update(t, p)
         obstacles, ids, walls, scan_stamp = self._sensed
@@ -261,21 +334,42 @@ class Pilot:
         if scan_stamp is not None and len(obstacles):  # constant velocity to the tick
             obstacles[:, :2] += obstacles[:, 2:4] * max(now - scan_stamp, 0.0)
         start = time.perf_counter()
-        if kind:
-            out, self.state = self.ctrl.brake(self.state, pose, p, Outcome.HOLD)
+        if kind is not Reason.NONE:
+            outcome = Outcome.BLIND if kind.blind else Outcome.HOLD
+            out, self.state = self.ctrl.brake(self.state, pose, p, outcome)
         else:
             if plan.anchor is not None:
                 window, plan.anchor, record = plan.anchor.step(p, obstacles, ids, walls)
             out, self.state = self.ctrl.step(self.state, pose, p, window, obstacles, walls)
             plan.steps += 1
         step_ms = 1e3 * (time.perf_counter() - start)
+        return self._ticked(out, kind, reason, window, record, obstacles, p, step_ms,
+                            perception_ms, scan_stamp, stuck, now)
+
+    def _ticked(self, out: StepOutput, kind: Reason, reason: str, window, record, obstacles,
+                p, step_ms: float, perception_ms: float, scan_stamp, stuck: bool,
+                now: float) -> Tick:
         st = self.ctrl.settings
         v, omega = wheels_to_unicycle(out.wheels[0], out.wheels[1], st.wheel_radius,
                                       st.wheel_distance)
         # Publish while following a plan, and until a zero has followed the last motion.
         moving = bool(np.any(out.u != 0.0))
+        plan = self._plan
         publish = (plan is not None and not plan.done) or moving or self._moved
         self._moved = moving
-        return Tick(float(v), float(omega), out.outcome, reason, out, window, record,
+        return Tick(float(v), float(omega), out.outcome, kind, out, window, record,
                     obstacles, p, step_ms, perception_ms, scan_stamp,
-                    self._reasoned(kind, reason), publish, stuck)
+                    self._reasoned(kind, reason), publish, stuck, reason,
+                    self._ages(now), self.watch.counted)
+
+    def failed(self, now: float, error: BaseException) -> Tick:
+        """The tick after the step raised ``error``: brake within the acceleration limit
+        from the last command (at rest if there is no odometry yet)."""
+        text = f"internal error in the step ({type(error).__name__}: {error})"
+        if self._odom is None:
+            raise error
+        pose = self._odom[2]
+        p = point_position(pose, self.ctrl.settings.epsilon)
+        out, self.state = self.ctrl.brake(self.state, pose, p, Outcome.HOLD)
+        return self._ticked(out, Reason.ERROR, text, None, None, np.zeros((0, 5)), p, 0.0,
+                            0.0, None, False, now)
