@@ -58,7 +58,7 @@ def refusal(values: np.ndarray, what: str) -> str | None:
         return None
     index = np.unravel_index(int(np.argmax(bad)), values.shape)
     at = f" at pose {index[0]}" if values.ndim == 2 else ""
-    return f"{what} refused: {values[index]!r}{at}; expected finite numbers within {FAR:g} m"
+    return f"{what} refused: {float(values[index])!r}{at}; expected finite numbers within {FAR:g} m"
 
 
 @dataclass(frozen=True)
