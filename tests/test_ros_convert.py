@@ -56,3 +56,25 @@ def test_people_and_odometry_round_trip():
         assert pose[:2].tolist() == [1.0, -2.0]
         assert math.remainder(pose[2] - yaw, 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
     assert convert.seconds(convert.stamp_of(12_345_678_901)) == pytest.approx(12.345678901)
+
+
+def test_scan_ranges_follow_rep_117_and_refuse_unusable_headers():
+    import math as _m
+
+    from sensor_msgs.msg import LaserScan
+
+    from mpc_casadi.ros.inputs import count
+
+    msg = LaserScan(angle_min=-_m.pi, angle_increment=_m.pi / 4, range_min=0.1,
+                    range_max=5.0)
+    msg.ranges = [1.0, 5.0, float("inf"), float("nan"), float("-inf"), 0.0, -1.0, 0.05]
+    _, ranges = convert.scan_ranges(msg)
+    assert ranges[0] == 1.0 and np.isposinf(ranges[1:3]).all() and np.isnan(ranges[3:]).all()
+    assert count(ranges) == type(count(ranges))(returns=1, free=2, invalid=5)
+    for name, value in (("range_max", float("nan")), ("angle_increment", float("inf")),
+                        ("range_max", 0.0), ("angle_increment", 1e-6)):
+        bad = LaserScan(angle_min=-_m.pi, angle_increment=_m.pi / 4, range_min=0.1,
+                        range_max=5.0)
+        setattr(bad, name, value)
+        with pytest.raises(ValueError, match=f"scan refused: {name}"):
+            convert.scan_ranges(bad)

@@ -139,3 +139,21 @@ def test_without_the_ros_extra_the_command_says_so_in_one_line_and_the_rest_work
                           capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert rest.returncode == 0, rest.stderr
     assert "mpc_casadi_controller:" in rest.stdout
+
+
+def test_a_bad_command_line_override_is_blamed_on_the_command_line_not_the_file():
+    from mpc_casadi.ros.command import cli_params
+    from mpc_casadi.ros.params import from_parameters as read
+
+    cli = cli_params(["--ros-args", "--params-file", "p.yaml", "-p", "robot_radius:=-0.4",
+                      "--param", "mpc_casadi_controller:controller.horizon:=20"])
+    assert cli == {"robot_radius", "controller.horizon"}
+    with pytest.raises(ScenarioError, match=r"^-p \(command line\): robot_radius: "):
+        read({"robot_radius": -0.4, "odom_timeout": 0.5}, "p.yaml", cli)
+    with pytest.raises(ScenarioError, match=r"^p\.yaml: odom_timeout: "):
+        read({"robot_radius": 0.4, "odom_timeout": -0.5}, "p.yaml", cli)
+    with pytest.raises(ScenarioError, match=r"^-p \(command line\): controller.horizon"):
+        read({"controller.horizon": 0}, "p.yaml", cli)
+    with pytest.raises(ScenarioError, match=r"^-p \(command line\): controller_frequency"):
+        read({"controller_frequency": 10.0, "controller.tau": 0.2}, "p.yaml",
+             frozenset({"controller_frequency"}))

@@ -116,3 +116,26 @@ def test_the_node_runs_the_c_step_when_asked_and_commands_what_the_python_step_d
     assert np.max(np.abs(runs["c", False][:, :2])) > 0.1  # it moved
     # the generator did bend the reference
     assert np.max(np.abs(runs["c", True] - runs["c", False])) > 0.1
+
+
+def test_non_finite_odometry_is_refused_and_an_error_in_the_step_brakes():
+    pilot = _pilot(**{"controller.horizon": 10})
+    tau, a_max = pilot.ctrl.settings.tau, pilot.params.robot.a_max
+    pose, ticks = np.array([-0.2, 0.0, 0.0]), []
+    pilot.plan("odom", np.array([[0.0, 0.0], [4.0, 0.0]]))
+    for k in range(45):
+        t = k * tau
+        pilot.odometry(t, "odom", pose if not 20 <= k < 25 else pose + [np.nan, 0, 0])
+        pilot.scan(t, SPEC, np.full(SPEC.n_beams, np.inf))
+        if k >= 35:  # the controller step raises: the node asks the pilot to brake
+            ticks.append(pilot.failed(t, RuntimeError("boom")))
+        else:
+            ticks.append(pilot.tick(t))
+        pose = rk4_unicycle(pose, ticks[-1].v, ticks[-1].omega, tau, 10)
+    u = np.array([t.out.u for t in ticks])
+    assert np.all(np.abs(np.diff(u, axis=0)) <= a_max * tau * (1 + 1e-9))
+    assert [t.reason for t in ticks[20:25]] == [Reason.ODOMETRY_REFUSED] * 5
+    assert ticks[20].log.startswith("braking: odometry refused: nan")
+    assert ticks[25].reason is Reason.NONE and ticks[30].outcome == Outcome.SOLVED
+    assert all(t.reason is Reason.ERROR and t.outcome == Outcome.HOLD for t in ticks[35:])
+    assert np.linalg.norm(u[34]) > 0.2 and np.linalg.norm(u[-1]) < np.linalg.norm(u[34])
