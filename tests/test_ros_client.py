@@ -214,3 +214,31 @@ def test_junk_scans_are_blind_make_no_track_and_keep_the_wall_clearance(ros, kin
     assert c.status[-1]["outcome"] == "SOLVED" and c.status[-1]["reason"] == "NONE"
     assert min(c.clearance) >= min(clean.clearance) - 0.02  # as without the junk
     assert min(clean.clearance) > 0.3
+
+
+def test_a_failing_step_brakes_and_the_node_stays_alive_and_shutdown_sends_zero(ros, capfd):
+    c = Client(ros)
+    c.plan.publish(_path(c.t, PLAN))
+    for _ in range(20):
+        c.step()
+    assert c.commands[-1][1] > 0.3
+    failing_at, tick = len(c.status), c.ctrl.pilot.tick
+
+    def broken(now):
+        raise RuntimeError("a bug")
+    c.ctrl.pilot.tick = broken
+    for _ in range(8):
+        c.step()
+    after = c.status[failing_at:]
+    assert all(s["reason"] == "ERROR" and s["outcome"] == "HOLD" for s in after)
+    assert _within_a_max(c.u()) and c.commands[-1][1] < c.commands[failing_at - 1][1]
+    c.ctrl.pilot.tick = tick
+    for _ in range(5):
+        c.step()
+    assert c.status[-1]["outcome"] == "SOLVED" and c.commands[-1][1] > 0.0  # alive
+    assert c.ctrl.trigger_shutdown() is not None
+    for _ in range(5):
+        c.executor.spin_once(timeout_sec=0.05)
+    assert c.commands[-1][1:] == (0.0, 0.0)  # the exit's zero
+    err = capfd.readouterr().err
+    assert err.count("braking: internal error in the step (RuntimeError: a bug)") == 1, err

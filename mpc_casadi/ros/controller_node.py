@@ -31,7 +31,6 @@ from __future__ import annotations
 import json
 import time
 
-import numpy as np
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry, Path
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -44,6 +43,7 @@ from ..control.controller import Outcome
 from ..sim import adapters
 from ..sim.scenario_file import ScenarioError
 from . import convert
+from .inputs import refusal
 from .markers import markers
 from .params import NodeParams, from_parameters, scenario_of
 from .pilot import Pilot, Tick
@@ -158,14 +158,18 @@ class ControllerNode(LifecycleNode):
         # Created in the order the executor serves what arrived together: the plan, the
         # pose and the people before the scan that may make the step (step_on_scan).
         self._subs = [
-            self.create_subscription(Path, prm.plan_topic, self._on_plan, latched),
-            self.create_subscription(Odometry, prm.odom_topic, self._on_odom,
+            self.create_subscription(Path, prm.plan_topic,
+                                     lambda m: self._guarded("plan", self._on_plan, m),
+                                     latched),
+            self.create_subscription(Odometry, prm.odom_topic,
+                                     lambda m: self._guarded("odometry", self._on_odom, m),
                                      qos_profile_sensor_data)]
         if prm.people_topic:
             self._subs.append(self.create_subscription(
                 PointCloud2, prm.people_topic, self._on_people, qos_profile_sensor_data))
-        self._subs.append(self.create_subscription(LaserScan, prm.scan_topic, self._on_scan,
-                                                   qos_profile_sensor_data))
+        self._subs.append(self.create_subscription(
+            LaserScan, prm.scan_topic, lambda m: self._guarded("scan", self._on_scan, m),
+            qos_profile_sensor_data))
         kind = TwistStamped if prm.enable_stamped_cmd_vel else Twist
         self._pubs = {
             "cmd_vel": self.create_lifecycle_publisher(kind, prm.cmd_vel_topic, 1),
@@ -174,6 +178,14 @@ class ControllerNode(LifecycleNode):
             "markers": self.create_lifecycle_publisher(MarkerArray, "~/markers", 1),
             "status": self.create_lifecycle_publisher(String, "~/status", 10),
         }
+
+    def _guarded(self, topic: str, handler, msg) -> None:
+        """Hand ``msg`` to ``handler``; if that raises, the message is refused (the robot
+        holds, the tick's "braking:" line says why) and the node goes on."""
+        try:
+            handler(msg)
+        except Exception as err:
+            self.pilot.refuse(topic, f"{topic} refused: {type(err).__name__}: {err}")
 
     def _on_odom(self, msg: Odometry) -> None:
         self.pilot.odometry(convert.seconds(msg.header.stamp), msg.header.frame_id,
@@ -203,7 +215,7 @@ class ControllerNode(LifecycleNode):
     def _on_plan(self, msg: Path) -> None:
         points = convert.path_points(msg)
         self.pilot.plan(msg.header.frame_id, points)
-        if np.all(np.isfinite(points)):  # a refused one: the tick's "braking:" line
+        if refusal(points, "plan") is None:  # a refused one: the tick's "braking:" line
             self.get_logger().info(f"plan of {len(points)} poses in frame "
                                    f"{msg.header.frame_id!r}")
 
