@@ -78,3 +78,22 @@ def test_scan_ranges_follow_rep_117_and_refuse_unusable_headers():
         setattr(bad, name, value)
         with pytest.raises(ValueError, match=f"scan refused: {name}"):
             convert.scan_ranges(bad)
+
+
+@pytest.mark.parametrize("last_seen, blind_after", [(0.9, True), (8.4, True), (8.6, False),
+                                                    (9.9, False), (None, False)])
+def test_an_empty_scan_is_blind_only_after_a_wall_that_cannot_have_left_the_range(
+        last_seen, blind_after):
+    from mpc_casadi.ros.inputs import Reason, ScanWatch
+
+    watch, free = ScanWatch(0.5), np.full(8, np.inf)
+    if last_seen is not None:  # a wall (or a person walking away) last seen this far [m]
+        watch.add(0.0, np.array([last_seen, *free[1:]]), 10.0)
+    for t, timed_out in ((0.2, False), (0.5, False), (0.6, True), (5.0, True)):
+        watch.add(t, free, 10.0)
+        want = Reason.SCAN_EMPTY if timed_out and blind_after else None
+        assert watch.blind(t) is want
+    watch.add(5.2, np.full(8, np.nan), 10.0)
+    assert watch.blind(5.2) is Reason.SCAN_INVALID  # no information at all: at once
+    watch.add(5.4, np.array([3.0, *free[1:]]), 10.0)
+    assert watch.blind(5.4) is None

@@ -8,8 +8,11 @@
   invalid, no information. Returns inside the robot's footprint are its own body: invalid.
 * :class:`ScanWatch` says when the laser is blind: a scan with no return and nothing
   free (every beam invalid) at once; a scan with no return (all free, or free and
-  invalid) once no return has come for longer than ``scan_timeout``, if returns came
-  before (an open field seen from the start is not blindness).
+  invalid) once no return has come for longer than ``scan_timeout``, if the last scan
+  with returns saw something that cannot have left the range in that time (nearer than
+  ``range_max`` - :data:`RETREAT_SPEED` x ``scan_timeout``: a wall does not vanish, it
+  recedes). An open field seen from the start is not blindness, nor a person walking out
+  of range.
 """
 
 from __future__ import annotations
@@ -22,6 +25,9 @@ import numpy as np
 
 #: Largest coordinate accepted in a plan or an odometry [m].
 FAR = 1e6
+#: Fastest that the robot and what it sees move apart [m/s]: a return nearer than
+#: ``range_max`` less this times ``scan_timeout`` cannot have left the range by then.
+RETREAT_SPEED = 3.0
 
 
 class Reason(enum.Enum):
@@ -35,7 +41,7 @@ class Reason(enum.Enum):
     SCAN_STALE = "scan older than scan_timeout"
     SCAN_REFUSED = "the last scan's header numbers were unusable"
     SCAN_INVALID = "blind: every beam of the last scan invalid"
-    SCAN_EMPTY = "blind: no return for longer than scan_timeout after returns were seen"
+    SCAN_EMPTY = "blind: no return for longer than scan_timeout after walls were seen"
     NO_PEOPLE = "no people message yet"
     PEOPLE_STALE = "people message older than scan_timeout"
     PEOPLE_FRAME = "people in a frame other than the odometry's"
@@ -89,12 +95,17 @@ class ScanWatch:
         self.timeout = timeout
         self.last_return: float | None = None
         """Stamp of the newest scan with a return [s]; None: none yet."""
+        self.near = False
+        """That scan saw something that cannot leave the range within ``timeout``."""
         self.counted: ScanCount | None = None
 
-    def add(self, stamp: float, counted: ScanCount) -> None:
-        self.counted = counted
-        if counted.returns:
+    def add(self, stamp: float, ranges: np.ndarray, range_max: float) -> None:
+        """The ranges (n,) of a scan as ``convert.scan_ranges`` gives them."""
+        self.counted = count(ranges)
+        if self.counted.returns:
             self.last_return = stamp
+            nearest = float(np.min(ranges[np.isfinite(ranges)]))
+            self.near = nearest < range_max - RETREAT_SPEED * self.timeout
 
     def blind(self, stamp: float) -> Reason | None:
         """Why the scan of ``stamp`` [s] (the newest) leaves the robot blind, or None."""
@@ -103,7 +114,7 @@ class ScanWatch:
             return None
         if c.free == 0:
             return Reason.SCAN_INVALID
-        if self.last_return is not None and stamp - self.last_return > self.timeout:
+        if self.near and stamp - self.last_return > self.timeout:
             return Reason.SCAN_EMPTY
         return None
 

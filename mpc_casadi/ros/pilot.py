@@ -38,7 +38,7 @@ from ..perception.tracking import TrackerState
 from ..sim import adapters
 from ..sim.reference import Follower
 from ..sim.stall import Stall
-from .inputs import Reason, ScanCount, ScanWatch, count, refusal
+from .inputs import Reason, ScanCount, ScanWatch, refusal
 from .params import NodeParams, scenario_of
 
 #: Odometry kept to place a scan at its own stamp [messages].
@@ -204,7 +204,7 @@ class Pilot:
         ranges = np.where(inside, np.nan, ranges)
         self._refused.pop("scan", None)
         self._scan = (stamp, spec, ranges)
-        self.watch.add(stamp, count(ranges))
+        self.watch.add(stamp, ranges, spec.range_max)
 
     def people(self, stamp: float, frame: str, people: np.ndarray, ids: np.ndarray) -> None:
         self._people = (stamp, frame, people, ids)
