@@ -12,7 +12,8 @@ import-linter, ``pyproject.toml``)::
     control             constraints from what is seen, backend choice, the controller step
     codegen             generate -> build -> load (cached by a hash of the formulation)
     solvers             one registry; the Opti form and the low-level layouts
-    anchor | perception the anchor-point generator; laser, tracking, social constraints
+    anchor | perception the anchor-point generator; laser, tracking, social constraints;
+      | planning        a reference by progress, replanning round standing people
     problem             MpcStructure (baked) / MpcSettings, StepData (runtime), p
     base                errors, cache folders, plane geometry, the wheelchair model
 

@@ -35,6 +35,7 @@ from .controller_config import (  # noqa: F401  (re-exported: the scenario's sec
 from .faults import FaultKind
 from .pedestrian_config import ObstacleConfig, PedestriansConfig, check_pedestrians
 from .pedestrians.replay import replay_for
+from .replan_config import ReplanConfig
 from .scenario_file import ScenarioError
 
 _STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
@@ -74,6 +75,8 @@ SensorMode = Literal["ground_truth", "laser"]
 PassingSide = Literal["left", "right"]
 ObstaclePrediction = Literal["constant_velocity", "held"]
 ReferenceMode = Literal["track", "goals"]
+#: A scenario's modes: ``progress`` too (``planning/progress.py``).
+ScenarioReferenceMode = Literal["track", "goals", "progress"]
 
 
 @dataclass(config=_STRICT)
@@ -155,10 +158,15 @@ class ReferenceConfig:
     """Speed along the path [m/s] (``track`` mode), at most 100 m/s. With
     ``avoidance.anchor_points``, path length / (speed * tau) is at most
     ``MAX_REFERENCE_SAMPLES``: the generator keeps that many samples of the path."""
-    mode: ReferenceMode = "track"
-    """``track``: a timed trajectory; ``goals``: regulate to each waypoint in turn (5.3)."""
+    mode: ScenarioReferenceMode = "track"
+    """``track``: a timed trajectory; ``goals``: regulate to each waypoint in turn (5.3);
+    ``progress``: the waypoints are ``base_link``'s path, followed by progress along it
+    at ``speed`` (docs/planning.md)."""
     goal_tolerance: Positive = 0.1
-    """Distance of P to a goal that counts as reached [m]."""
+    """Distance of P to a goal that counts as reached [m]; in ``progress`` mode, of
+    ``base_link`` to the path's end (Nav2's ``xy_goal_tolerance``)."""
+    replan: ReplanConfig | None = None
+    """Replan round walls and standing people (docs/planning.md); null: never."""
 
 
 @dataclass(config=_STRICT)
@@ -251,6 +259,13 @@ class Scenario:
             raise ValueError("avoidance.anchor_points: the anchor-point generator bends a "
                              "timed reference; expected reference.mode: track, or "
                              "anchor_points: false with goals")
+        ref = self.reference
+        if ref.replan is not None and ref.mode == "goals":
+            raise ValueError("reference.replan: replanning replaces a path; expected "
+                             "reference.mode: track or progress")
+        if self.avoidance.anchor_points and ref.mode == "progress":
+            raise ValueError("avoidance.anchor_points: the anchor-point generator bends a "
+                             "timed reference; expected reference.mode: track")
         tau = self.controller.tau
         if tau * self.controller.horizon > 1e4:
             raise ValueError("horizon * tau is unreasonably long")
@@ -264,7 +279,6 @@ class Scenario:
         if self.duration / tau > MAX_STEPS:
             raise ValueError(f"duration: {self.duration:g} s is more than {MAX_STEPS} steps "
                              f"of {tau:g} s; expected a shorter run or a longer tau")
-        ref = self.reference
         if self.avoidance.anchor_points and ref.mode == "track":
             length = sum(map(math.dist, ref.waypoints[:-1], ref.waypoints[1:]))
             if length / (ref.speed * tau) > MAX_REFERENCE_SAMPLES:

@@ -5,7 +5,8 @@ controller and the :class:`~.world.World`, then steps
 
 1. the pedestrians move (each by its model, ``sim/pedestrians/``); the sensor sees those
    within range;
-2. the reference window is taken (timed path, or the current goal: ``reference.Follower``);
+2. the reference window is taken (timed path, the current goal, or by progress along the
+   path, replanned round standing people with ``reference.replan``: ``replanning.Guide``);
 3. the controller computes a command (timed: this is the loop time);
 4. the plant saturates the wheel speeds and integrates the unicycle with RK4.
 
@@ -31,7 +32,7 @@ from .faults import Fault, Faults, FaultyBackend
 from .pedestrians.constant_velocity import states_at
 from .pedestrians.crowd import walkers_of
 from .reference import TimedPath
-from .stall import stall_of
+from .replanning import Guide
 from .world import World
 
 
@@ -156,20 +157,20 @@ def run(scenario: Scenario, controller: Controller | None = None,
         ctrl.backend = FaultyBackend(ctrl.backend, injected)
     rob, c = scenario.robot, scenario.controller
     tau = c.tau
-    follower = adapters.follower(scenario)
-    path, goal_mode = follower.path, follower.goals_mode
+    world = World(scenario)
+    guide = Guide(scenario, world.pose, world.p)
+    path, goal_mode = guide.path, guide.goals_mode
     steps = int(round(scenario.duration / tau))
     log = RunLog()
     state: ControllerState = ctrl.initial_state()
     goal_index, time_to_goal, error = 0, None, None
     anchor = (adapters.anchor_loop(scenario, path, steps, anchor_generator)
-              if not goal_mode else None)
+              if path is not None and not goal_mode else None)
     perception = adapters.perception_params(scenario)  # None: ground truth
     tracker = TrackerState.empty()  # run state of the laser's tracker
     snapshots: dict = {}
-    world = World(scenario)
     segments = world.segments
-    stall = stall_of(scenario)
+    stuck = False
 
     try:
         for k in range(steps):
@@ -191,7 +192,10 @@ def run(scenario: Scenario, controller: Controller | None = None,
             measured = injected.localise(t, pose)
             p_measured = p if measured is pose else point_position(measured, rob.epsilon)
 
-            window, goal_index, done = follower.follow(t, p, goal_index)
+            window, goal_index, done, replanned = guide.follow(k, pose, p, seen, segments,
+                                                               goal_index, stuck)
+            if replanned is not None and anchor is not None:  # T_ref from here on
+                anchor = adapters.anchor_loop(scenario, replanned, steps - k, anchor.generate)
             planned = window[0].copy()  # the planner's reference now, before anchor points
             if done:  # this step is still computed and logged: the log ends at the goal
                 time_to_goal = t
@@ -202,14 +206,14 @@ def run(scenario: Scenario, controller: Controller | None = None,
             out, state = ctrl.step(state, measured, p_measured, window, seen, walls, blind)
             loop_time = time.perf_counter() - start
 
+            stuck = guide.stalled(t, p) and not done
             wheels, v, omega = world.wheels(out.wheels)  # saturated at the motors
             tracked = np.zeros(len(true_obs), dtype=bool)
             tracked[seen_index[seen_index >= 0]] = True  # -1: a made-up track
             log.append(t=t, pose=pose, p=p, ref=planned,
                        window=window, out=out, wheels=wheels, true_obs=true_obs,
                        visible=visible, tracked=tracked, loop_time=loop_time,
-                       goal_index=goal_index, faults=injected.active(t),
-                       stuck=stall.update(t, p) and not done)
+                       goal_index=goal_index, faults=injected.active(t), stuck=stuck)
             if anchor is not None:
                 _log_anchor(log, record)
             if done:
@@ -219,8 +223,11 @@ def run(scenario: Scenario, controller: Controller | None = None,
                 progress(k + 1, steps)
     except Exception as err:  # keep the log: the caller writes it with the error
         error = f"{type(err).__name__}: {err}"
+    notes = [f"replanned at t = {a.t:.1f} s ({a.trigger.value}): "
+             + (f"{len(a.path)} corners" if a.path is not None else "no path")
+             + f" in {1e3 * a.seconds:.1f} ms" for a in guide.attempts]
     return RunResult(scenario, log.arrays(), time_to_goal is not None, time_to_goal, error,
-                     perception=snapshots, faults=injected.faults)
+                     notes=notes, perception=snapshots, faults=injected.faults)
 
 
 def _log_anchor(log: RunLog, record: dict[str, np.ndarray]) -> None:
