@@ -8,3 +8,6 @@ variants:
   anchor_plain: {avoidance: {anchor_points: true, position_constraints: plain}}
   plain: {avoidance: {anchor_points: false, position_constraints: plain}}
   social: {avoidance: {anchor_points: false, position_constraints: social}}
+  # the global layer: replanned round walls and people who stand (docs/planning.md)
+  anchor_plain_replan: {avoidance: {anchor_points: true, position_constraints: plain}, reference: {replan: {}}}
+  plain_replan: {avoidance: {anchor_points: false, position_constraints: plain}, reference: {replan: {}}}
