@@ -11,6 +11,7 @@ BENCHMARKS: dict[str, str] = {
     "campaign": "mpc_casadi.bench.campaign",
     "horizon": "mpc_casadi.bench.horizon",
     "perception": "mpc_casadi.bench.perception",
+    "replan": "mpc_casadi.bench.replan",
     "replay": "mpc_casadi.bench.replay",
     "sensing": "mpc_casadi.bench.sensing",
     "step": "mpc_casadi.bench.step",

@@ -21,6 +21,8 @@ from ..base.geometry import point_segment_distance
 #: A straight cut may cost this much more than the stretch it replaces: the sampled cost
 #: of a cut and the summed cost of the cells' staircase differ by a few per cent.
 CUT_SLACK = 1.05
+#: Every how many cells of A*'s path a corner may be.
+CANDIDATE_EVERY = 3
 
 
 @dataclass(frozen=True)
@@ -71,6 +73,14 @@ class Grid:
         return self.weights[ij[:, 0], ij[:, 1]]
 
 
+def _box(xs: np.ndarray, ys: np.ndarray, lo: np.ndarray, hi: np.ndarray
+         ) -> tuple[int, int, int, int]:
+    """Index ranges [i0, i1) x [j0, j1) of the cells within the box [lo, hi]."""
+    i0, i1 = np.searchsorted(xs, [lo[0], hi[0]], side="left")
+    j0, j1 = np.searchsorted(ys, [lo[1], hi[1]], side="left")
+    return int(i0), int(i1), int(j0), int(j1)
+
+
 def build_grid(start: np.ndarray, goal: np.ndarray, segments: np.ndarray,
                people: np.ndarray, params: GridParams) -> Grid:
     """The cost grid round ``start`` and ``goal`` (2,) [m], with wall ``segments``
@@ -83,23 +93,32 @@ def build_grid(start: np.ndarray, goal: np.ndarray, segments: np.ndarray,
     nx, ny = (np.ceil((hi - lo) / res).astype(int) + 1)
     xs = lo[0] + res * np.arange(nx)
     ys = lo[1] + res * np.arange(ny)
-    cells = np.stack(np.meshgrid(xs, ys, indexing="ij"), axis=-1).reshape(-1, 2)
-    # clearance beyond each lethal zone [m]: the smallest over the obstacles
-    clear = np.full(len(cells), np.inf)
-    segs = np.asarray(segments, dtype=float).reshape(-1, 2, 2)
-    if len(segs):
-        d = point_segment_distance(cells[:, None, :], segs[None, :, 0], segs[None, :, 1])
-        clear = np.minimum(clear, d.min(axis=1) - params.robot_radius - params.wall_inflation)
-    people = np.asarray(people, dtype=float).reshape(-1, 3)
-    for x, y, r in people:
-        d = np.hypot(cells[:, 0] - x, cells[:, 1] - y)
-        clear = np.minimum(clear, d - r - params.robot_radius - params.inflation)
-    weights = np.ones(len(cells), dtype=np.float32)
+    # clearance beyond each lethal zone [m]: the smallest over the obstacles, each
+    # computed only on the cells its zones reach
+    clear = np.full((nx, ny), np.inf)
+    wall_reach = params.robot_radius + params.wall_inflation + params.cost_distance
+    for a, b in np.asarray(segments, dtype=float).reshape(-1, 2, 2):
+        i0, i1, j0, j1 = _box(xs, ys, np.minimum(a, b) - wall_reach, np.maximum(a, b) + wall_reach)
+        if i0 < i1 and j0 < j1:
+            px = (xs[i0:i1, None] - a[0]) * np.ones(j1 - j0)
+            py = (ys[None, j0:j1] - a[1]) * np.ones((i1 - i0, 1))
+            d = point_segment_distance(np.stack([px, py], axis=-1), np.zeros(2), b - a)
+            zone = clear[i0:i1, j0:j1]
+            np.minimum(zone, d - params.robot_radius - params.wall_inflation, out=zone)
+    reach = params.robot_radius + params.inflation + params.cost_distance
+    for x, y, r in np.asarray(people, dtype=float).reshape(-1, 3):
+        i0, i1, j0, j1 = _box(xs, ys, np.array([x, y]) - r - reach, np.array([x, y]) + r + reach)
+        if i0 >= i1 or j0 >= j1:
+            continue
+        d = np.hypot(xs[i0:i1, None] - x, ys[None, j0:j1] - y)
+        zone = clear[i0:i1, j0:j1]
+        np.minimum(zone, d - r - params.robot_radius - params.inflation, out=zone)
+    weights = np.ones((nx, ny), dtype=np.float32)
     if params.cost_distance > 0:
         fall = np.clip(1.0 - clear / params.cost_distance, 0.0, 1.0)
         weights += (params.cost_weight * fall * fall).astype(np.float32)
     weights[clear < 0] = np.inf
-    return Grid(lo, res, weights.reshape(nx, ny))
+    return Grid(lo, res, weights)
 
 
 def _relieve(grid: Grid, point: np.ndarray, radius: float) -> None:
@@ -128,11 +147,21 @@ def shorten(grid: Grid, path: np.ndarray) -> np.ndarray:
     steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
     w = grid.cost_along(path)
     cum = np.concatenate([[0.0], np.cumsum(0.5 * (w[:-1] + w[1:]) * steps)])
+    # corners are looked for every CANDIDATE_EVERY cells: a third of the cuts to try
+    keep = np.unique(np.r_[np.arange(0, len(path), CANDIDATE_EVERY), len(path) - 1])
+    full, path, cum = path, path[keep], cum[keep]
+
+    def cut(i: int, j: int) -> bool:
+        return _straight(grid, path[i], path[j]) <= CUT_SLACK * (cum[j] - cum[i]) + 1e-9
+
     out, i = [path[0]], 0
     while i < len(path) - 1:
         j = i + 1
-        while j + 1 < len(path) and _straight(grid, path[i], path[j + 1]) <= (
-                CUT_SLACK * (cum[j + 1] - cum[i]) + 1e-9):
+        if not cut(i, j):  # not even to the next candidate: A*'s own cells between
+            out.extend(full[keep[i] + 1:keep[j] + 1])
+            i = j
+            continue
+        while j + 1 < len(path) and cut(i, j + 1):
             j += 1
         out.append(path[j])
         i = j
