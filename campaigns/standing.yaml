@@ -11,3 +11,4 @@ variants:
   # the global layer: replanned round walls and people who stand (docs/planning.md)
   anchor_plain_replan: {avoidance: {anchor_points: true, position_constraints: plain}, reference: {replan: {}}}
   plain_replan: {avoidance: {anchor_points: false, position_constraints: plain}, reference: {replan: {}}}
+  social_replan: {avoidance: {anchor_points: false, position_constraints: social}, reference: {replan: {}}}
