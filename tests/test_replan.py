@@ -17,6 +17,7 @@ from mpc_casadi.base.geometry import point_segment_distance
 from mpc_casadi.cli import main
 from mpc_casadi.planning.grid import GridParams, plan
 from mpc_casadi.planning.replan import Replanner, ReplanParams, StillPeople, Trigger, blocked
+from mpc_casadi.report.summary import summarize
 from mpc_casadi.sim.config import load_scenario, scenario_from_dict
 from mpc_casadi.sim.loop import run
 from mpc_casadi.sim.scenario_file import ScenarioError
@@ -127,6 +128,13 @@ def test_leading_away_from_someone_close_by_is_not_blocked():
     assert blocked(towards, person, np.zeros((0, 2, 2)), prm)
 
 
+@pytest.mark.parametrize("gap, expected", [(0.39, True), (0.41, False)])
+def test_a_path_within_the_robots_radius_of_a_wall_is_blocked(gap, expected):
+    wall = np.array([[[2.0, gap], [2.0, 5.0]]])  # its end `gap` beside the path
+    path = dense(np.array([[0.0, 0.0], [4.0, 0.0]]), 0.05)
+    assert blocked(path, np.zeros((0, 3)), wall, ReplanParams(grid=GRID)) is expected
+
+
 def _doc(**replan) -> dict:
     doc = yaml.safe_load((SCENARIOS / "standing_cluster.yaml").read_text())
     doc["reference"]["replan"] = replan
@@ -179,7 +187,8 @@ def test_a_goal_behind_three_standing_people_is_reached_with_replanning_only():
     obs = res.log["obstacles"]
     clearance = np.linalg.norm(res.log["pose"][:, None, :2] - obs[:, :, :2], axis=2) - 0.7
     assert clearance.min() > 0.45  # never inside anyone's intimate zone
-    assert len(res.notes) == 1 and "(blocked)" in res.notes[0]  # one plan, no flip-flop
+    assert [r["trigger"] for r in res.replans] == ["blocked"]  # one plan, no flip-flop
+    assert summarize(res)["replans"] == res.replans
 
 
 @pytest.mark.slow
@@ -194,4 +203,4 @@ def test_a_timed_reference_with_anchor_points_is_replanned_too():
     obs = res.log["obstacles"]
     clearance = np.linalg.norm(res.log["pose"][:, None, :2] - obs[:, :, :2], axis=2) - 0.7
     assert clearance.min() > 0.0
-    assert res.notes and all("(blocked)" in n or "(stuck)" in n for n in res.notes)
+    assert res.replans and all(r["corners"] for r in res.replans)

@@ -34,6 +34,9 @@ to centre, at the control steps):
   (docs/metrics.md).
 * ``stuck``: progress along the reference stalled at some step (``controller.stall``,
   sim/stall.py), ``first_stuck`` when [s] and ``time_stuck`` for how long in all [s].
+* ``replans``: with ``reference.replan``, each attempt at a plan (``t`` [s], ``trigger``
+  ``blocked`` or ``stuck``, ``corners``, None without a plan, ``time_ms``;
+  docs/planning.md).
 * ``contacts``: contacts (a run of steps in which the robot overlaps one person), each in
   ``contact_events`` with what the robot was doing at its first step (``motion``:
   ``towards``, ``away``, ``sideways``, ``stopped``), how long the person had been tracked
@@ -199,5 +202,6 @@ def summarize(result: RunResult) -> dict:
         "time_stuck": float(stuck.sum() * sc.controller.tau),
         **contact_counts(events),
         "contact_events": events,
+        "replans": result.replans,
         "error": result.error,
     }

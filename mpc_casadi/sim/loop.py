@@ -133,6 +133,9 @@ class RunResult:
     """``sensor.mode: laser``: perception passes kept for plots (sim/sensing.py)."""
     faults: tuple[Fault, ...] = ()
     """The faults injected; the log's ``faults`` columns follow this order."""
+    replans: list[dict] = field(default_factory=list)
+    """``reference.replan``: each attempt at a plan: when [s], why (``blocked``,
+    ``stuck``), the plan's corners (None: no plan) and the planner's time [ms]."""
 
     @property
     def steps(self) -> int:
@@ -223,11 +226,11 @@ def run(scenario: Scenario, controller: Controller | None = None,
                 progress(k + 1, steps)
     except Exception as err:  # keep the log: the caller writes it with the error
         error = f"{type(err).__name__}: {err}"
-    notes = [f"replanned at t = {a.t:.1f} s ({a.trigger.value}): "
-             + (f"{len(a.path)} corners" if a.path is not None else "no path")
-             + f" in {1e3 * a.seconds:.1f} ms" for a in guide.attempts]
+    replans = [{"t": round(a.t, 6), "trigger": a.trigger.value,
+                "corners": None if a.path is None else len(a.path),
+                "time_ms": round(1e3 * a.seconds, 3)} for a in guide.attempts]
     return RunResult(scenario, log.arrays(), time_to_goal is not None, time_to_goal, error,
-                     notes=notes, perception=snapshots, faults=injected.faults)
+                     perception=snapshots, faults=injected.faults, replans=replans)
 
 
 def _log_anchor(log: RunLog, record: dict[str, np.ndarray]) -> None:
