@@ -196,11 +196,14 @@ def test_a_timed_reference_with_anchor_points_is_replanned_too():
     doc = _doc()
     doc["reference"]["mode"] = "track"
     doc["avoidance"]["anchor_points"] = True
-    # someone crossing the new plan: the anchor points still go round the walker
-    doc["obstacles"].append({"position": [9.5, 1.0], "velocity": [0.0, 0.35], "radius": 0.3})
+    # someone crossing the new plan (above the cluster) as the robot comes: the anchor
+    # points, restarted on the new plan, go round the walker
+    doc["obstacles"].append({"position": [8.3, 19.95], "velocity": [0.0, -0.5], "radius": 0.3})
     res = run(scenario_from_dict(doc))
     assert res.error is None and res.goal_reached
+    assert [r["trigger"] for r in res.replans] == ["blocked"]
+    avoided = (res.log["anchor_obstacle"] == 3).any(axis=1)
+    assert avoided.any() and res.log["t"][avoided].min() > res.replans[0]["t"]
     obs = res.log["obstacles"]
     clearance = np.linalg.norm(res.log["pose"][:, None, :2] - obs[:, :, :2], axis=2) - 0.7
-    assert clearance.min() > 0.0
-    assert res.replans and all(r["corners"] for r in res.replans)
+    assert clearance.min() > 0.3  # the safety distance, kept from the walker too
