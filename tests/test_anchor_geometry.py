@@ -4,7 +4,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mpc_casadi.anchor import ObstacleFrame, potential_collisions, required_velocity
+from mpc_casadi.anchor import ObstacleFrame
+from mpc_casadi.anchor.collision import partitions, projected
 from mpc_casadi.base import geometry as g
 
 coord = st.floats(-20, 20, allow_nan=False)
@@ -100,7 +101,7 @@ def test_zero_vectors_are_defined():
 def test_partitions_are_the_runs_of_eq_4_19(traj, obstacles, tau):
     traj, obs = np.array(traj), np.array(obstacles)
     frame = ObstacleFrame.from_array(obs, 0.7)
-    parts = potential_collisions(traj, frame, tau, 1.0)
+    parts = partitions(*projected(traj, frame), frame, tau, 1.0)
     for j in range(len(obs)):
         # Eq. 4.19 point by point, the corridor taken open (touching l_s/l_f is not inside).
         v = obs[j, 2:4]
@@ -131,11 +132,11 @@ def test_partitions_are_the_runs_of_eq_4_19(traj, obstacles, tau):
 
 @settings(max_examples=80)
 @given(st.floats(-np.pi, np.pi), st.floats(0.3, 1.5), st.floats(2.0, 12.0),
-       st.floats(-6.0, 6.0), st.floats(-0.8, 0.8), st.floats(0.0, 2.0))
-def test_required_velocity_band_is_the_first_point_time_window(angle, speed, x_c, lag, off,
-                                                               margin):
-    # Eq. 4.23's ||V_r|| lies in (V_lo, V_hi) exactly when the partition's first point is
-    # reached in (t_in - margin_before, t_out + margin_after).
+       st.floats(-6.0, 6.0), st.floats(-0.8, 0.8), st.floats(0.0, 2.0), st.floats(0.0, 1.0))
+def test_a_partition_is_avoided_when_a_point_is_reached_while_e_covers_it(
+        angle, speed, x_c, lag, off, before, after):
+    """A partition is suitable exactly when one of its points i is reached, at i tau, in
+    (t_in - margin_before, t_out + margin_after), E's chord over that point widened."""
     tau, v_ref = 0.2, 0.36
     traj = np.column_stack([v_ref * tau * np.arange(200), np.zeros(200)])
     v = speed * np.array([np.cos(angle), np.sin(angle)])
@@ -143,21 +144,17 @@ def test_required_velocity_band_is_the_first_point_time_window(angle, speed, x_c
     obs[0, :2] -= v * (x_c / v_ref + lag)
     obs[0, 2:4] = v
     frame = ObstacleFrame.from_array(obs, 0.7)
-    parts = potential_collisions(traj, frame, tau, margin, 0.0)
+    parts = partitions(*projected(traj, frame), frame, tau, before, after)
+    e = v / speed
     for row in range(len(parts)):
-        k_c = int(parts.k_c[row])
-        if k_c == 0:
-            continue
-        rv = required_velocity(traj, parts, row, frame, tau, margin, 0.0)
-        rel = traj[k_c] - obs[0, :2]
-        e = v / speed
-        lat, lon = rel @ np.array([-e[1], e[0]]), rel @ e
-        half = np.sqrt(max(1.0**2 - lat**2, 0.0))
-        t_in, t_out, t_arr = (lon - half) / speed, (lon + half) / speed, tau * k_c
-        inside = t_in - margin < t_arr < t_out
-        if min(abs(t_arr - (t_in - margin)), abs(t_arr - t_out)) < 1e-6:
-            continue  # on the boundary
-        # t_c = 0 (the first point on the back line) divides by TINY, as the code does
-        assert np.isclose(rv.v_r, rv.s_c / max(parts.t_c[row], g.TINY))
-        assert np.isclose(rv.s_c, v_ref * tau * k_c)
-        assert (rv.v_lo < rv.v_r < rv.v_hi) == inside
+        k_c, n_c = int(parts.k_c[row]), int(parts.n_c[row])
+        windows = []
+        for i in range(k_c, k_c + n_c):
+            rel = traj[i] - obs[0, :2]
+            lat, lon = rel @ np.array([-e[1], e[0]]), rel @ e
+            half = np.sqrt(max(1.0**2 - lat**2, 0.0))
+            windows.append(((lon - half) / speed - before, (lon + half) / speed + after,
+                            tau * i))
+        if any(min(abs(t - lo), abs(t - hi)) < 1e-5 for lo, hi, t in windows):
+            continue  # on a boundary: the code's contact tolerance decides
+        assert bool(parts.suitable[row]) == any(lo < t < hi for lo, hi, t in windows)

@@ -14,7 +14,7 @@ from mpc_casadi.cli import main
 from mpc_casadi.report.summary import summarize
 from mpc_casadi.sim import pedestrian_config
 from mpc_casadi.sim.config import scenario_from_dict
-from mpc_casadi.sim.loop import obstacle_states, run
+from mpc_casadi.sim.loop import run
 from mpc_casadi.sim.pedestrians.crowd import Crowd
 from mpc_casadi.sim.scenario_file import ScenarioError
 
@@ -56,7 +56,6 @@ def test_constant_velocity_is_the_closed_form_bit_for_bit():
             expected = (o["position"][0] + v[0] * walked, o["position"][1] + v[1] * walked,
                         *(v if moving else (0.0, 0.0)), o.get("radius", 0.3))
             assert tuple(row) == expected, (k, o)
-        assert np.array_equal(got, obstacle_states(sc, t))
 
 
 @pytest.mark.parametrize("model", MODELS)
@@ -152,7 +151,9 @@ def test_models_mix_in_one_scenario_each_moving_its_own():
     sc = scenario([{"position": [0.0, 0.0], "velocity": [0.5, 0.0], "model": "constant_velocity"},
                    {"position": [0.0, 3.0], "goal": [3.0, 3.0]}])
     states = walk(sc, 10)
-    assert np.array_equal(states[:, 0], [obstacle_states(sc, k * TAU)[0] for k in range(11)])
+    closed_form = [[0.0 + 0.5 * (k * TAU), 0.0 + 0.0 * (k * TAU), 0.5, 0.0, 0.3]
+                   for k in range(11)]
+    assert np.array_equal(states[:, 0], closed_form)
     assert states[-1, 1, 0] == pytest.approx(2.0, abs=0.01)  # 1 m/s (CrowdNav's v_pref)
 
 

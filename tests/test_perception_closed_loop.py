@@ -13,7 +13,7 @@ from mpc_casadi.perception import social
 from mpc_casadi.report.summary import summarize
 from mpc_casadi.sim.adapters import build_controller
 from mpc_casadi.sim.config import ScenarioError, scenario_from_dict
-from mpc_casadi.sim.loop import obstacle_states, run
+from mpc_casadi.sim.loop import run
 
 
 def _with(sc, **changes):
@@ -63,7 +63,7 @@ def test_controller_gets_tracked_objects_and_perceived_lines_not_ground_truth(th
     assert result.error is None
     obs = [o for o, _ in rec.seen]
     assert len(obs[0]) == 0 and len(obs[1]) == 0  # not confirmed before three scans
-    truth = [obstacle_states(sc, k * sc.controller.tau)[0] for k in range(len(obs))]
+    truth = result.log["obstacles"][:len(obs), 0]  # the true states of the run
     errors = [np.linalg.norm(o[0, :4] - t[:4]) for o, t in zip(obs, truth, strict=True)
               if len(o)]
     assert len(errors) > 0.9 * len(obs)
@@ -205,7 +205,7 @@ def test_anchor_points_avoid_tracked_pedestrians(name, thesis, monkeypatch):
     s = summarize(result)
     assert result.error is None and s["goal_reached"] and s["collisions"] == 0
     assert s["min_clearance"] > 0.3
-    truth = [obstacle_states(sc, k * sc.controller.tau) for k in range(len(given))]
+    truth = result.log["obstacles"][:len(given)]  # the true states of the run
     tracked = [(g, t) for g, t in zip(given, truth, strict=True) if len(g)]
     assert len(tracked) > 50  # at least 10 s of tracking (5.6: seen within 10 m only)
     assert not any(np.any(np.all(np.isclose(g[:, None, :], t[None]), axis=2))

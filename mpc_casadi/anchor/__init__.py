@@ -15,18 +15,9 @@ from .algorithm import (
     window,
 )
 from .anchor_point import AnchorKind
-from .collision import (
-    ObstacleFrame,
-    Partitions,
-    RequiredVelocity,
-    first_collision,
-    potential_collisions,
-    required_velocity,
-)
+from .collision import ObstacleFrame, Partitions, first_collision
 
 __all__ = [
     "AnchorKind", "AnchorParams", "AnchorResult", "Avoidance", "ObstacleFrame", "Partitions",
-    "StopReason",
-    "RequiredVelocity", "first_collision", "modify_trajectory", "potential_collisions",
-    "required_velocity", "shift", "window",
+    "StopReason", "first_collision", "modify_trajectory", "shift", "window",
 ]

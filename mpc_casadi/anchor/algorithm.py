@@ -334,7 +334,7 @@ def modify_trajectory(t_ref: np.ndarray, robot_position: np.ndarray, obstacles: 
             break
         origin = int(work.origin[k_f])
         t_c = float(parts.t_c[row])
-        v_r = path_length(work.traj, k_c) / max(t_c, TINY)  # Eq. 4.23, as required_velocity
+        v_r = path_length(work.traj, k_c) / max(t_c, TINY)  # Eq. 4.23
         merge_avoidance_trajectory(work, i_ref, corners, k_f, params.spacing, frame)
         avoidances.append(Avoidance(
             obstacle=j, reference_point=np.array(p_ref, float), anchor_point=p_a,

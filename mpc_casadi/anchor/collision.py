@@ -17,14 +17,13 @@ the trajectory's own timing, since it is sampled at tau: point i is reached at i
 while E covers it during (t_in, t_out) (the chord of the disc along V_o). A partition
 is avoided when some point of it is reached in (t_in - margin_before,
 t_out + margin_after): the robot lags its reference, so passing just before E arrives
-is a collision too, while arriving after E has left is not.
-For the first point this is the band V_lo <= ||V_r|| <= V_hi reported with each
-partition (see docs/algorithm.md, "Anchor points (Chapter 4)").
+is a collision too, while arriving after E has left is not (see docs/algorithm.md,
+"Anchor points (Chapter 4)"). ||V_r|| = s_c / t_c is computed where an avoidance is
+recorded (``algorithm.py``).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -186,54 +185,11 @@ def partitions(proj: np.ndarray, inside: np.ndarray, frame: ObstacleFrame, tau: 
     return Partitions(obs.take(first), pts.take(first), size, t_c, suitable)
 
 
-def potential_collisions(traj: np.ndarray, frame: ObstacleFrame, tau: float,
-                         margin_before: float, margin_after: float = 0.0) -> Partitions:
-    """All partitions of ``traj`` (K, 2), whose point i is reached at time i*tau."""
-    return partitions(*projected(traj, frame), frame, tau, margin_before, margin_after)
-
-
-@dataclass(frozen=True)
-class RequiredVelocity:
-    """Eq. 4.23 for one partition, with the band in which it counts as a collision."""
-
-    s_c: float
-    """Path length from the trajectory's start to the partition's first point [m]."""
-    v_r: float
-    """||V_r|| = s_c / t_c [m/s]."""
-    v_lo: float
-    """Below this the trajectory passes the first point before E (less margin) [m/s]."""
-    v_hi: float
-    """Above this E has left the first point when the trajectory arrives [m/s]."""
-
-
 def path_length(traj: np.ndarray, k: int) -> float:
     """s_c: length of ``traj`` (K, 2) from its start to sample k [m]."""
     head = np.asarray(traj, float)[: k + 1]
     steps = head[1:] - head[:-1]  # np.diff without its overhead
     return float(np.hypot(steps[:, 0], steps[:, 1]).sum())
-
-
-def required_velocity(traj: np.ndarray, parts: Partitions, row: int, frame: ObstacleFrame,
-                      tau: float, margin_before: float, margin_after: float = 0.0
-                      ) -> RequiredVelocity:
-    """||V_r|| (Eq. 4.23) of partition ``row`` and its band [V_lo, V_hi].
-
-    The first point is reached at t_arr = k_c tau, at mean speed v = s_c / t_arr; E
-    covers it during (t_in, t_out). Then t_in - margin_before < t_arr < t_out +
-    margin_after is V_lo < ||V_r|| < V_hi with V = v (t - margin) / t_c.
-    """
-    k_c, j = int(parts.k_c[row]), int(parts.obstacle[row])
-    s_c = path_length(traj, k_c)
-    dx, dy = float(traj[k_c][0] - frame.p_o[j, 0]), float(traj[k_c][1] - frame.p_o[j, 1])
-    ex, ey = float(frame.e[j, 0]), float(frame.e[j, 1])
-    lat, lon = -ey * dx + ex * dy, ex * dx + ey * dy
-    d_s, sp = float(frame.d_s[j]), max(float(frame.speed[j]), TINY)
-    half = math.sqrt(max(d_s**2 - lat**2, 0.0))
-    t_c = max(float(parts.t_c[row]), TINY)
-    v_bar = s_c / (tau * k_c) if k_c > 0 else 0.0
-    return RequiredVelocity(s_c, s_c / t_c,
-                            v_bar * max((lon - half) / sp - margin_before, 0.0) / t_c,
-                            v_bar * ((lon + half) / sp + margin_after) / t_c)
 
 
 def first_collision(parts: Partitions) -> int | None:

@@ -40,11 +40,6 @@ def unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u, n
 
 
-def line_offset(normal: np.ndarray, p0: np.ndarray) -> np.ndarray:
-    """c of the line l: v_l^T x + c = 0 through p0 with normal v_l (Eq. 4.5-4.7)."""
-    return -dot(normal, p0)
-
-
 def signed_distance(p: np.ndarray, normal: np.ndarray, p0: np.ndarray) -> np.ndarray:
     """d_perp(P, l) (Eq. 4.12): positive on the side v_l points to when applied in p0.
 

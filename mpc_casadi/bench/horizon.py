@@ -359,14 +359,6 @@ def _plot(rows, keys, path: Path) -> None:
     plt.close(fig)
 
 
-def read_csv(path: Path) -> list[Row]:
-    """Rows of a horizon.csv, e.g. to redraw its plot."""
-    with open(path) as f:
-        return [Row(r["backend"], r["solver"], r["layout"], int(r["N"]), float(r["median_us"]),
-                    float(r["p99_us"]), int(r["steps"]), int(r["failures"]),
-                    float(r["max_du0"])) for r in csv.DictReader(f)]
-
-
 def main(out_dir: Path, quick: bool = False, horizons: tuple[int, ...] | None = None) -> None:
     out_dir = Path(out_dir)
     steps = QUICK_STEPS if quick else STEPS

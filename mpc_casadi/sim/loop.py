@@ -28,17 +28,9 @@ from ..perception.tracking import TrackerState
 from . import adapters, sensing
 from .config import Scenario
 from .faults import Fault, Faults, FaultyBackend
-from .pedestrians.constant_velocity import states_at
-from .pedestrians.crowd import walkers_of
 from .reference import TimedPath
 from .stall import stall_of
 from .world import World
-
-
-def obstacle_states(scenario: Scenario, t: float) -> np.ndarray:
-    """True obstacle states at time t if every pedestrian walked at constant velocity:
-    (n, 5) [x, y, vx, vy, radius] (``sim/pedestrians/constant_velocity.py``)."""
-    return states_at(walkers_of(scenario), t)
 
 
 @dataclass
