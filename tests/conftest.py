@@ -4,15 +4,13 @@ from __future__ import annotations
 
 import os
 import tempfile
-from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
+from support import SCENARIOS
 
 from mpc_casadi.base.paths import CODEGEN_CACHE_ENV
 from mpc_casadi.sim.config import Scenario, load_scenario, scenario_from_dict
-
-SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
 settings.register_profile(
     "default", deadline=None, suppress_health_check=[HealthCheck.too_slow], max_examples=40

@@ -11,7 +11,7 @@ import dataclasses
 import numpy as np
 import pytest
 from hypothesis import given, settings
-from test_anchor_speedup import PARAMS, scenes
+from support import PARAMS, scene, scenes
 
 from mpc_casadi.anchor import AnchorParams, modify_trajectory
 from mpc_casadi.anchor.algorithm import AnchorResult
@@ -60,8 +60,6 @@ def test_compiled_generator_decides_as_the_python_one_on_drawn_crowds(generator,
 def test_drawn_crowds_do_reach_every_kind_of_answer(generator):
     """The draws above are not all trivially clear: avoidances of every kind, rejected
     detours and a merged T_ref occur (seeds fixed here)."""
-    from test_anchor_speedup import scene
-
     kinds, stops, merged = set(), set(), 0
     for seed in range(150):
         rng = np.random.default_rng(seed)

@@ -70,11 +70,22 @@ def test_segment_distance_matches_dense_sampling(a0, a1, b0, b1):
     assert d >= brute - step - 1e-9
 
 
-@given(st.lists(point, min_size=2, max_size=6), st.floats(0.01, 1.0))
+@given(st.lists(point, min_size=0, max_size=6), st.floats(0.01, 1.0))
 def test_polyline_samples_are_evenly_spaced_on_the_polyline(corners, spacing):
-    corners = np.array(corners)
+    corners = np.array(corners, float).reshape(-1, 2)
     samples, at_corner = g.polyline_samples(corners, spacing)
-    total = np.sum(np.linalg.norm(np.diff(corners, axis=0), axis=1))
+    assert len(at_corner) == len(corners)
+    if len(corners) < 2:  # no polyline: no samples
+        assert samples.shape == (0, 2) and np.all(at_corner == 0)
+        return
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(corners, axis=0), axis=1))])
+    total = arc[-1]
+    if len(samples):
+        assert np.array_equal(samples[0], corners[0])
+    # sample k is at arc length k * spacing: at_corner counts those before each corner
+    s = spacing * np.arange(len(samples))
+    if np.min(np.abs(s[:, None] - arc[None]), initial=1.0) > 1e-6:
+        assert np.array_equal(at_corner, [(s < a).sum() for a in arc])
     usable = total - 1e-9  # the end itself is left to the caller
     assert len(samples) == (int(np.ceil(usable / spacing)) if usable > 0 else 0)
     if len(samples) > 1:

@@ -10,63 +10,15 @@ import copy
 
 import numpy as np
 import pytest
-from conftest import SCENARIOS
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from support import SCENARIOS, twin_run
 
 from mpc_casadi.control.c_step import CController, c_step_or_python
 from mpc_casadi.control.controller import Outcome
 from mpc_casadi.sim import adapters
 from mpc_casadi.sim.config import scenario_from_dict
 from mpc_casadi.sim.faults import FAULT_KINDS, Fault
-from mpc_casadi.sim.loop import run
-
-
-class Twin:
-    """Steps the Python and the C controller on the same inputs and state; records how far
-    apart they came out. The run goes on with the Python step's answer."""
-
-    def __init__(self, python):
-        self.python, self.c = python, CController(python)
-        self.structure = python.structure
-        self.steps, self.worst, self.differences, self.outcomes = 0, 0.0, [], set()
-
-    @property
-    def backend(self):
-        return self.python.backend
-
-    @backend.setter
-    def backend(self, value):  # the loop's fault injection: into both
-        self.python.backend = self.c.backend = value
-
-    def initial_state(self):
-        return self.python.initial_state()
-
-    def step(self, state, *args):
-        py, py_next = self.python.step(state, *args)
-        c, c_next = self.c.step(state, *args)
-        self.steps += 1
-        self.outcomes.add(py.outcome)
-        self.worst = max(self.worst, float(np.max(np.abs(py.u - c.u))))
-        same = (py.outcome == c.outcome and np.allclose(py.u, c.u, rtol=0, atol=1e-9)
-                and np.allclose(py.wheels, c.wheels, rtol=0, atol=1e-8)
-                and py.limit_conflict == c.limit_conflict and py.turning == c.turning
-                and np.allclose(py_next.plan, c_next.plan, rtol=0, atol=1e-9)
-                and np.array_equal(py_next.u_last2, c_next.u_last2)
-                and (py_next.failures, py_next.turning, py_next.turn_blocked)
-                == (c_next.failures, c_next.turning, c_next.turn_blocked)
-                and np.array_equal(py.planes.source, c.planes.source)
-                and np.allclose(py.planes.l, c.planes.l, rtol=0, atol=1e-9))
-        if not same:
-            self.differences.append((self.steps, py.outcome, c.outcome, py.u, c.u))
-        return py, py_next
-
-
-def twin_run(scenario, faults=None) -> Twin:
-    twin = Twin(adapters.build_controller(scenario, notify=lambda _: None))
-    result = run(scenario, twin, faults=faults)
-    assert result.error is None
-    return twin
 
 
 @pytest.mark.slow

@@ -13,16 +13,16 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_stagewise import (
+from support import (
     SETTINGS,
     assert_agrees_or_is_better,
     lowlevel,
     opti,
-    random_problem,
     violation_and_cost,
     wheel_bound_active,
 )
 
+from mpc_casadi.bench.problems import random_problem
 from mpc_casadi.codegen import BuildError, LoadError, build, cached_solver, generate, load
 from mpc_casadi.codegen.driver import parse_summary, write_inputs
 from mpc_casadi.codegen.generate import LIBRARY

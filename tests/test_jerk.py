@@ -12,10 +12,16 @@ from functools import cache
 import numpy as np
 import pytest
 import yaml
-from conftest import SCENARIOS
 from hypothesis import assume, given, settings
-from test_c_step import twin_run
-from test_stagewise import SETTINGS, TOL, assert_agrees_or_is_better, problems, violation_tol
+from support import (
+    SCENARIOS,
+    SETTINGS,
+    TOL,
+    assert_agrees_or_is_better,
+    problems,
+    twin_run,
+    violation_tol,
+)
 
 from mpc_casadi.bench.problems import random_problem, violation_and_cost
 from mpc_casadi.codegen import cached_solver

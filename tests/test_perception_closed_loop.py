@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from support import SCENARIOS
 
 from mpc_casadi.control.constraints import ConstraintParams, assemble
 from mpc_casadi.perception import social
@@ -172,7 +173,6 @@ def test_perception_benchmark_writes_its_table(tmp_path):
 def test_corridor_with_pedestrians_seen_by_the_laser():
     """scenarios/laser_corridor.yaml: walls and pedestrians together, both perceived; no
     collision, never closer to a wall than the radius, the goal reached."""
-    from conftest import SCENARIOS
 
     from mpc_casadi.sim.config import load_scenario
 

@@ -14,17 +14,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 from hypothesis import assume, example, given, settings
-from test_stagewise import (
+from support import (
     SETTINGS,
     TOL,
     assert_agrees_or_is_better,
     opti,
     problems,
-    random_problem,
     violation_and_cost,
     violation_tol,
 )
 
+from mpc_casadi.bench.problems import random_problem
 from mpc_casadi.codegen import cached_solver, formulation_hash, structure_key
 from mpc_casadi.codegen.cache import PACKAGE_ROOT
 from mpc_casadi.codegen.hot import check_casadi_version

@@ -10,7 +10,7 @@ from functools import cache
 import numpy as np
 import pytest
 import yaml
-from conftest import SCENARIOS
+from support import SCENARIOS
 
 from mpc_casadi.report.summary import summarize
 from mpc_casadi.sim.adapters import build_controller
