@@ -41,7 +41,7 @@ def loop(request, tmp_path_factory):
     if MISSING:
         if "peers" in (request.config.getoption("markexpr") or ""):
             pytest.fail(f"-m peers asks for acados, which does not import: {MISSING}")
-        pytest.skip(f"acados not installed: {MISSING}")
+        pytest.skip(f"needs acados (comma-deps-acados, docs/codegen.md): {MISSING}")
     structure, calls = record(N, STEPS, None, lambda _msg: None)
     calls += [(s, crossed(d)) for s, d in calls[::10]]
     compiled = cached_solver(structure, None, lambda _msg: None)

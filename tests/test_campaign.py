@@ -16,13 +16,10 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
-import psutil
 import pytest
 import yaml
 
-from mpc_casadi.bench.campaign import campaign as bench_campaign
 from mpc_casadi.campaign.families import FAMILIES, FamilySettings, generate
-from mpc_casadi.campaign.runner import EpisodeCache, run_campaign, run_episode
 from mpc_casadi.campaign.spec import _ADAPTER, load_campaign
 from mpc_casadi.campaign.store import RESULTS, Store
 from mpc_casadi.cli import main
@@ -32,6 +29,13 @@ from mpc_casadi.report.metrics import episode_metrics
 from mpc_casadi.sim.adapters import build_controller
 from mpc_casadi.sim.config import load_scenario, scenario_from_dict
 from mpc_casadi.sim.loop import run
+
+# Campaigns run on Dask (which brings psutil, used here to find the workers' processes).
+pytest.importorskip("distributed", reason="needs the 'crowds' extra (Dask)")
+psutil = pytest.importorskip("psutil", reason="needs the 'crowds' extra (Dask)")
+
+from mpc_casadi.bench.campaign import campaign as bench_campaign  # noqa: E402
+from mpc_casadi.campaign.runner import EpisodeCache, run_campaign, run_episode  # noqa: E402
 
 SMALL = {"name": "small", "family": "circle_crossing", "episodes": 3, "seed": 1000,
          "settings": {"humans": 3, "time_limit": 30.0},

@@ -13,12 +13,15 @@ import numpy as np
 import pytest
 import yaml
 
-from mpc_casadi.campaign.runner import run_episode
 from mpc_casadi.campaign.spec import load_campaign
 from mpc_casadi.cli import main
 from mpc_casadi.report.metrics import episode_metrics
 from mpc_casadi.sim.config import load_scenario
 from mpc_casadi.sim.loop import run
+
+pytest.importorskip("distributed", reason="needs the 'crowds' extra (Dask)")
+
+from mpc_casadi.campaign.runner import run_campaign, run_episode  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 PLAZA = ROOT / "scenarios" / "recordings" / "synthetic_plaza.txt"
@@ -124,8 +127,6 @@ def test_a_seed_outside_the_sweep_is_one_line(tmp_path, capsys):
 
 
 def test_the_report_heads_with_contacts_at_fault_and_each_class(tmp_path):
-    pytest.importorskip("distributed", reason="campaigns run on Dask: the crowds extra")
-    from mpc_casadi.campaign.runner import run_campaign
     spec = load_campaign(campaign(tmp_path))
     out = tmp_path / "out"
     out.mkdir()

@@ -11,7 +11,7 @@ from mpc_casadi.bench.horizon import record
 from mpc_casadi.codegen import cached_solver
 
 pytestmark = pytest.mark.peers
-peers = pytest.importorskip("mpc_casadi.bench.peers", reason="do-mpc: the 'peers' extra")
+peers = pytest.importorskip("mpc_casadi.bench.peers", reason="needs the 'peers' extra (do-mpc)")
 
 N, STEPS = 10, 40
 

@@ -26,7 +26,7 @@ import yaml
 from mpc_casadi.base.errors import Interrupted, UserError
 from mpc_casadi.cli import main
 
-distributed = pytest.importorskip("distributed")
+distributed = pytest.importorskip("distributed", reason="needs the 'crowds' extra (Dask)")
 
 from mpc_casadi.campaign import cluster, report, runner  # noqa: E402
 from mpc_casadi.campaign.spec import _ADAPTER  # noqa: E402

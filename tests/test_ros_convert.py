@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-pytest.importorskip("rclpy", reason="the 'ros' extra: pip install -e '.[ros]'")
+pytest.importorskip("rclpy", reason="needs the 'ros' extra: pip install -e '.[ros]'")
 
 from sensor_msgs.msg import PointField  # noqa: E402
 

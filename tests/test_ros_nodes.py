@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-rclpy = pytest.importorskip("rclpy", reason="the 'ros' extra: pip install -e '.[ros]'")
+rclpy = pytest.importorskip("rclpy", reason="needs the 'ros' extra: pip install -e '.[ros]'")
 
 from geometry_msgs.msg import Twist  # noqa: E402
 from nav_msgs.msg import Path as PathMsg  # noqa: E402

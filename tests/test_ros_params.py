@@ -101,7 +101,7 @@ def _bad(tmp_path: Path, body: str) -> Path:
     ("    robot_radius: -0.4\n", "robot_radius: Input should be greater than 0"),
 ])
 def test_the_node_does_not_activate_on_bad_parameters_and_exits_2(tmp_path, body, key):
-    pytest.importorskip("rclpy", reason="the 'ros' extra: pip install -e '.[ros]'")
+    pytest.importorskip("rclpy", reason="needs the 'ros' extra: pip install -e '.[ros]'")
     f = _bad(tmp_path, body)
     done = subprocess.run([str(TOOL), "controller", "--ros-args", "--params-file", str(f)],
                           capture_output=True, text=True, timeout=120)
@@ -113,7 +113,7 @@ def test_the_node_does_not_activate_on_bad_parameters_and_exits_2(tmp_path, body
 
 @pytest.mark.ros
 def test_a_params_file_without_the_nodes_section_is_refused(tmp_path):
-    pytest.importorskip("rclpy", reason="the 'ros' extra: pip install -e '.[ros]'")
+    pytest.importorskip("rclpy", reason="needs the 'ros' extra: pip install -e '.[ros]'")
     f = tmp_path / "p.yaml"
     f.write_text("controller_server:\n  ros__parameters:\n    robot_radius: 0.4\n")
     done = subprocess.run([str(TOOL), "controller", "--ros-args", "--params-file", str(f)],
