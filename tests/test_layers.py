@@ -83,21 +83,37 @@ def test_no_module_is_a_god_module():
     assert max(sizes.values()) <= 400, sorted(sizes.items(), key=lambda kv: -kv[1])[:3]
 
 
-def test_readme_layout_table_matches_the_tree():
+def _layout_rows() -> list[tuple[str, str]]:
+    """(first cell, the rest) of each row of the README's layout table."""
     text = (ROOT / "README.md").read_text()
     table = text[text.index("## Layout"):]
     table = table[:table.index("\n\n", table.index("|"))]
-    rows = [ln for ln in table.splitlines() if ln.startswith("| `")]
-    first = {re.match(r"\| `([^`]+)`", ln).group(1) for ln in rows}
+    return [(m.group(1), ln[m.end():]) for ln in table.splitlines()
+            if (m := re.match(r"\| `([^`]+)` \|", ln))]
+
+
+def test_readme_layout_table_matches_the_tree():
+    first = {name for name, _ in _layout_rows()}
     tree = {p.name + "/" for p in PACKAGE.iterdir() if (p / "__init__.py").is_file()}
     tree |= {p.name for p in PACKAGE.glob("*.py") if p.name not in ("__init__.py",
                                                                     "__main__.py")}
     assert first == tree
-    for ln in rows:  # every module a row names is in that package
-        package = re.match(r"\| `([^`]+)`", ln).group(1)
-        if package.endswith("/"):
-            for name in re.findall(r"`(\w+\.py)`", ln.split("|")[2]):
-                assert (PACKAGE / package / name).is_file(), (package, name)
+
+
+def test_readme_layout_table_names_every_module():
+    """Each module file of the package, by its path in its layer's row (``world.py`` in
+    ``sim/``'s, ``pedestrians/orca.py`` there too), and no module that is not there."""
+    named = set()
+    for name, rest in _layout_rows():
+        named.add(name)
+        if name.endswith("/"):
+            named |= {name + m for m in re.findall(r"`((?:\w+/)*\w+\.py)`", rest)}
+        else:
+            named |= set(re.findall(r"`(\w+\.py)`", rest))
+    modules = {str(p.relative_to(PACKAGE)) for p in PACKAGE.rglob("*.py")
+               if p.name != "__init__.py"}
+    assert modules - named == set(), "modules the README's layout table does not name"
+    assert {n for n in named if n.endswith(".py")} - modules == set(), "named, not there"
 
 
 def test_package_docstring_draws_every_layer():
