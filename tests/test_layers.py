@@ -39,13 +39,18 @@ def test_layer_contract_holds_and_catches_an_upward_import(tmp_path):
     ok = _lint(ROOT)
     assert ok.returncode == 0 and "1 kept, 0 broken" in ok.stdout
     copy = tmp_path / "repo"
-    shutil.copytree(PACKAGE, copy / "mpc_casadi", ignore=shutil.ignore_patterns("__pycache__"))
+    for package in ("mpc_casadi", "benchmarks"):
+        shutil.copytree(ROOT / package, copy / package,
+                        ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy(ROOT / "pyproject.toml", copy)
     model = copy / "mpc_casadi" / "base" / "model.py"
     model.write_text(model.read_text() + "\nfrom ..sim import config  # noqa\n")
+    cli = copy / "mpc_casadi" / "cli.py"  # the package never imports a developer benchmark
+    cli.write_text(cli.read_text() + "\nfrom benchmarks import anchor_c  # noqa\n")
     broken = _lint(copy)
     assert broken.returncode == 1
     assert "mpc_casadi.base.model -> mpc_casadi.sim.config" in broken.stdout
+    assert "mpc_casadi.cli -> benchmarks.anchor_c" in broken.stdout
 
 
 def _late_imports() -> set[tuple[str, str]]:
