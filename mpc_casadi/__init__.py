@@ -16,11 +16,22 @@ import-linter, ``pyproject.toml``)::
     problem             MpcStructure (baked) / MpcSettings, StepData (runtime), p
     base                errors, cache folders, plane geometry, the wheelchair model
 
-One control step, as the simulator drives it::
+One control step, as the simulator drives it (in Python, ``controller.step: python``)::
 
     scenario --adapters--> Controller(structure, settings, backend)
     pose, obstacles, walls --> control.constraints --> StepData --> backend.solve
         --> StepResult --> validate / fall back / brake --> limit --> wheel speeds
+
+The same step compiled (``controller.step: c``, docs/codegen.md)::
+
+    MpcStructure --codegen.generate--> a C folder: the QP (CasADi's C, DAQP) and the
+        whole step (codegen/controller.py, templates/mpc_controller.c)
+    --codegen.build--> libmpc_step.so (cached by a hash of the formulation's source)
+    --codegen.load--> CompiledMpc --> control.c_step.CController: the Controller's
+        interface, one C call per step (constraints, solve, validate, recover, limit)
+        --> wheel speeds
+    anchor points: codegen.anchor builds templates/anchor_points.c into its own library,
+        called in place of anchor.modify_trajectory (docs/anchor_points.md)
 """
 
 from .base.paths import quiet_matplotlib

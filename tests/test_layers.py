@@ -121,11 +121,15 @@ def test_readme_layout_table_names_every_module():
     assert {n for n in named if n.endswith(".py")} - modules == set(), "named, not there"
 
 
-def test_package_docstring_draws_every_layer():
+def test_package_docstring_draws_every_layer_and_the_c_path():
     doc = (PACKAGE / "__init__.py").read_text()
     for layer in ("cli", "ros", "reproduce", "bench", "campaign", "report", "sim", "control",
                   "codegen", "solvers", "anchor", "perception", "problem", "base"):
         assert re.search(rf"\b{layer}\b", doc), layer
+    # the compiled step too: generate -> build -> load -> CController
+    path = [doc.index(f"--{stage}-->") for stage in ("codegen.generate", "codegen.build",
+                                                      "codegen.load")]
+    assert path == sorted(path) and doc.index("CController") > path[-1]
 
 
 def test_docstrings_point_only_at_what_the_repository_holds():
