@@ -138,3 +138,17 @@ def test_docstrings_point_only_at_what_the_repository_holds():
                                                         *(ROOT / "docs").glob("*.md")]
             for i, ln in enumerate(p.read_text().splitlines()) if pattern.search(ln)]
     assert hits == []
+
+
+def test_test_modules_share_helpers_through_support_only():
+    """No test module imports another, or conftest: what they share is in support.py."""
+    tests = Path(__file__).resolve().parent
+    local = {p.stem for p in tests.glob("*.py")} - {"support"}
+    hits = []
+    for path in tests.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            hits += [f"{path.name}: {n}" for n in names
+                     if n.split(".")[0] in local or n.startswith("tests.")]
+    assert hits == []
