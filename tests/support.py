@@ -11,6 +11,7 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import strategies as st
 
 from mpc_casadi.anchor import AnchorParams
@@ -20,11 +21,21 @@ from mpc_casadi.control.c_step import CController
 from mpc_casadi.problem.structure import MpcSettings, MpcStructure, StepData
 from mpc_casadi.sim import adapters
 from mpc_casadi.sim.loop import run
+from mpc_casadi.sim.pedestrian_config import EXTRA_MODULES
 from mpc_casadi.solvers.factory import FunctionMpc, make_problem
 from mpc_casadi.solvers.opti import OptiMpc
 
 #: The shipped scenarios (scenarios/ at the repository root).
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def needs_models(*models: str) -> None:
+    """Skip the calling test, naming the extra, if a pedestrian model it walks is not
+    installed (ORCA and the social force model: the 'crowds' extra)."""
+    for model in models:
+        if model in EXTRA_MODULES:
+            module, dist = EXTRA_MODULES[model]
+            pytest.importorskip(module, reason=f"needs the 'crowds' extra ({dist})")
 
 
 # Solver parity (tests/test_stagewise.py, test_registry.py, test_codegen.py, test_jerk.py).

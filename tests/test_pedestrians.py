@@ -9,6 +9,7 @@ import sys
 
 import numpy as np
 import pytest
+from support import needs_models
 
 from mpc_casadi.cli import main
 from mpc_casadi.report.summary import summarize
@@ -25,6 +26,7 @@ MODELS = ["constant_velocity", "orca", "social_force"]
 
 
 def scenario(obstacles, model="orca", visible=False, walls=(), **extra):
+    needs_models(model, *(o.get("model", model) for o in obstacles))
     return scenario_from_dict({
         "name": "peds", "reference": {"waypoints": [[0.0, 0.0]]},
         "pedestrians": {"model": model, "robot_visible": visible},
@@ -174,6 +176,7 @@ CLOSED_LOOP = {
 
 @pytest.mark.slow
 def test_a_closed_loop_with_orca_pedestrians_is_sane_and_deterministic():
+    needs_models("orca")
     sc = scenario_from_dict(CLOSED_LOOP)
     first, second = run(sc), run(sc)
     s = summarize(first)
@@ -226,6 +229,7 @@ def test_a_missing_extra_is_named_and_exits_2(model, dist, tmp_path, monkeypatch
 
 
 def test_social_force_leaves_logging_and_the_working_folder_as_they_were(tmp_path):
+    needs_models("social_force")
     code = ("import logging\n"
             "root = logging.getLogger()\n"
             "before = (root.level, list(root.handlers), root.manager.disable)\n"
