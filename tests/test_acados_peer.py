@@ -18,7 +18,7 @@ from mpc_casadi.bench import acados_replay
 from mpc_casadi.bench.horizon import record
 from mpc_casadi.codegen import cached_solver
 
-pytestmark = pytest.mark.peers
+pytestmark = [pytest.mark.peers, pytest.mark.slow]  # a recorded loop, replayed in acados
 
 MISSING = acados_replay.missing()
 

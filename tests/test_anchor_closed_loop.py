@@ -25,6 +25,7 @@ CROSSING = {
 }
 
 
+@pytest.mark.slow
 def test_the_mpc_tracks_t_new_and_the_log_stays_rectangular():
     res = run(scenario_from_dict(CROSSING))
     log, n = res.log, res.scenario.controller.horizon
@@ -52,6 +53,7 @@ def test_without_anchor_points_the_log_has_no_anchor_records():
     assert not any(k.startswith("anchor_") for k in res.log)
 
 
+@pytest.mark.slow
 def test_cli_writes_avoidance_plots_and_animation(tmp_path):
     import yaml
 
@@ -65,6 +67,7 @@ def test_cli_writes_avoidance_plots_and_animation(tmp_path):
         assert gif.n_frames == 5  # 10 steps, every second one
 
 
+@pytest.mark.slow
 def test_bench_avoidance_quick_writes_the_spec_columns(tmp_path):
     bench.main(tmp_path, quick=True)
     with open(tmp_path / "avoidance.csv") as f:

@@ -45,6 +45,7 @@ def test_anchor_generator_times_every_call_of_every_scene():
                                                               out[2]).group(1)) > 0
 
 
+@pytest.mark.slow
 def test_anchor_c_finds_the_compiled_generator_bit_for_bit_the_python_one():
     out = bench("anchor_c", "--scenes", "30", "--repeats", "1", "--obstacles", "6",
                 "--points", "200")

@@ -15,6 +15,7 @@ from mpc_casadi.problem.structure import MpcStructure
 pytestmark = pytest.mark.skipif(find_compiler() is None, reason="needs a C compiler")
 
 
+@pytest.mark.slow
 def test_the_readme_robot_program_compiles_runs_and_keeps_the_limits(tmp_path):
     gen = generate(MpcStructure(), tmp_path / "gen")
     build(gen)
@@ -37,6 +38,7 @@ def test_the_readme_robot_program_compiles_runs_and_keeps_the_limits(tmp_path):
 
 
 
+@pytest.mark.slow
 def test_the_step_driver_replays_raw_inputs_and_commands_what_the_run_commanded(tmp_path):
     from mpc_casadi.bench.step import REPEAT, Recorder, replay, scene, write_raw
     from mpc_casadi.codegen.controller import STEP_DRIVER

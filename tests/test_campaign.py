@@ -101,6 +101,7 @@ def test_an_unreachable_scheduler_is_one_line(tmp_path, capsys):
     assert code == 2 and "\n" not in err and "--scheduler tcp://127.0.0.1:9: cannot connect" in err
 
 
+@pytest.mark.slow
 def test_a_scene_file_replays_the_campaign_episode_exactly(tmp_path):
     source = write(tmp_path, SMALL)
     scene = tmp_path / "scene.yaml"
@@ -126,6 +127,7 @@ def _workers_alive() -> list:
             if "spawn_main" in " ".join(p.cmdline())]
 
 
+@pytest.mark.slow
 def test_one_and_two_workers_give_identical_rows(two_workers, tmp_path):
     """And the local cluster is shut down with each run: no worker outlives it."""
     spec, folder = two_workers
@@ -145,6 +147,7 @@ def test_a_finished_campaign_runs_nothing_again_and_an_extended_one_only_the_new
     assert said == ["campaign small: 6 of 6 episodes done, 0 to run"]
 
 
+@pytest.mark.slow
 def test_the_report_gives_rates_with_intervals_and_replays_the_worst(two_workers):
     spec, folder = two_workers
     assert main(["campaign", "report", str(folder), "--replay", "1"]) == 0
@@ -159,6 +162,7 @@ def test_the_report_gives_rates_with_intervals_and_replays_the_worst(two_workers
     assert main(["run", str(replay), "--no-plots", "--out", str(folder / "replayed")]) == 0
 
 
+@pytest.mark.slow
 def test_a_campaign_killed_part_way_resumes_with_every_episode_counted_once(tmp_path):
     doc = SMALL | {"episodes": 6}
     source = write(tmp_path, doc)
@@ -189,6 +193,7 @@ def test_a_campaign_killed_part_way_resumes_with_every_episode_counted_once(tmp_
     assert len({(r["seed"], r["variant"]) for r in rows}) == 12
 
 
+@pytest.mark.slow
 def test_the_c_step_runs_the_same_episodes_as_the_python_step():
     """Also when episodes share what they build (as on a worker): bench campaign compares
     rates on this premise, equal work. With anchor points the C step runs the compiled

@@ -126,6 +126,7 @@ def test_a_seed_outside_the_sweep_is_one_line(tmp_path, capsys):
     assert not (tmp_path / "s.yaml").exists()
 
 
+@pytest.mark.slow
 def test_the_report_heads_with_contacts_at_fault_and_each_class(tmp_path):
     spec = load_campaign(campaign(tmp_path))
     out = tmp_path / "out"

@@ -11,6 +11,7 @@ from mpc_casadi.cli import main
 from mpc_casadi.codegen.driver import parse_summary
 
 
+@pytest.mark.slow
 def test_codegen_writes_a_folder_whose_driver_runs(tmp_path, capsys):
     config = tmp_path / "c.yaml"
     config.write_text("controller: {horizon: 4, max_obstacle_constraints: 2}\n")
@@ -81,6 +82,7 @@ def test_bench_horizon_quick_writes_csv_table_and_plot(tmp_path):
     assert (tmp_path / "horizon.png").stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_bench_accuracy_quick_bounds_the_default_solver(tmp_path):
     assert main(["bench", "accuracy", "--quick", "--out", str(tmp_path)]) == 0
     with open(tmp_path / "accuracy.csv") as f:

@@ -13,6 +13,7 @@ from mpc_casadi.report.summary import summarize
 from mpc_casadi.sim.loop import run
 
 
+@pytest.mark.slow
 def test_wall_scenario_meets_the_thesis_claims(thesis):
     sc = thesis("thesis_5_3_wall")
     result = run(sc)

@@ -98,6 +98,7 @@ def test_second_build_reuses_the_cache_and_weights_are_runtime(tmp_path):
     assert len(list(tmp_path.iterdir())) == 1
 
 
+@pytest.mark.slow
 def test_corrupted_cached_library_is_reported_and_rebuilt(tmp_path):
     solver = cached_solver(STRUCTURE, tmp_path, lambda _: None)
     library = solver.library
@@ -154,6 +155,7 @@ def test_build_reports_the_compiler_error_in_one_line(tmp_path):
     assert not (tmp_path / LIBRARY).exists()
 
 
+@pytest.mark.slow
 def test_readme_command_builds_a_driver_that_replays_recorded_steps(tmp_path, compiled):
     """The folder builds with its README's cc lines alone and the C driver (no Python)
     reproduces the compiled step's answers on a recorded input sequence."""
@@ -184,6 +186,7 @@ def test_readme_command_builds_a_driver_that_replays_recorded_steps(tmp_path, co
     assert len(np.loadtxt(tmp_path / "t.csv", skiprows=1)) == 30
 
 
+@pytest.mark.slow
 def test_driver_runs_its_synthetic_closed_loop(tmp_path):
     gen = generate(STRUCTURE, tmp_path)
     build(gen, driver=True)
@@ -198,6 +201,7 @@ def test_load_refuses_a_library_of_another_structure(compiled):
         load(MpcStructure(N + 1, "linear", True, M, "daqp"), compiled.library)
 
 
+@pytest.mark.slow
 def test_hot_start_does_not_change_the_answer(tmp_path):
     """The generated DAQP step starts from the last step's working set: its answers must
     not depend on what it solved before (beyond the solver tolerance)."""

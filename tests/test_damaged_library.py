@@ -59,6 +59,7 @@ def _run_n4(built, tmp_path, cache, capsys) -> list[str]:
 
 
 @pytest.mark.parametrize("damage", ["truncated-and-padded", "tail-zeroed", "half-truncated"])
+@pytest.mark.slow
 def test_a_damaged_library_is_reported_rebuilt_and_the_run_completes(built, tmp_path,
                                                                       capsys, damage):
     cache, n4, _ = _cache(built, tmp_path)
@@ -77,6 +78,7 @@ def test_a_damaged_library_is_reported_rebuilt_and_the_run_completes(built, tmp_
 
 
 @pytest.mark.parametrize("with_checksum", [False, True])
+@pytest.mark.slow
 def test_a_library_of_another_structure_is_rebuilt_and_runs_compiled(built, tmp_path, capsys,
                                                                      with_checksum):
     """N = 5's library (and its checksum file) copied over N = 4's."""
@@ -95,6 +97,7 @@ def test_a_library_of_another_structure_is_rebuilt_and_runs_compiled(built, tmp_
 
 
 @pytest.mark.parametrize("record", [b"[]", b"null", b"[" * 100_000, b"\xff\xfe"])
+@pytest.mark.slow
 def test_a_damaged_record_beside_the_library_is_rebuilt(built, tmp_path, capsys, record):
     """mpc_step.json that is no mapping, nested past the JSON parser's depth, or not
     UTF-8: an AttributeError or RecursionError traceback before."""

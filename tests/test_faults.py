@@ -79,6 +79,7 @@ def check_log(result) -> None:
                                                                      max_size=2),
        anchor_points=st.booleans(), step=st.sampled_from(["python", "c"]))
 @settings(max_examples=25, deadline=None)
+@pytest.mark.slow
 def test_every_step_of_every_faulty_run_keeps_the_limits_and_the_goal_is_reached(
         obstacles, injected, anchor_points, step):
     """With the Python or the C step, and the anchor-point generator (compiled with the C

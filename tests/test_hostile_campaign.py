@@ -191,6 +191,7 @@ def test_an_empty_cache_dir_is_refused_and_leaves_nothing(tmp_path, capsys):
 
 # --- the documented maximum, Ctrl-C, a seed that cannot be placed ----------------------
 
+@pytest.mark.slow
 def test_episodes_go_in_bounded_batches_and_are_stored_as_they_come(tmp_path, monkeypatch):
     """1000000 episodes (the documented maximum) interrupted after 40 are stored: never more
     than the bound in flight, and memory and time to that point do not grow with them."""
@@ -231,6 +232,7 @@ def test_episodes_go_in_bounded_batches_and_are_stored_as_they_come(tmp_path, mo
     assert "40 episodes stored by this run (40 of 1000000)" in str(stop.value)
 
 
+@pytest.mark.slow
 def test_ctrl_c_mid_campaign_says_what_is_kept_without_tracebacks(tmp_path):
     """SIGINT to the whole process group, as the terminal sends it: the workers print
     nothing, the campaign says how many episodes it stored and that it resumes. (The
@@ -266,6 +268,7 @@ def test_ctrl_c_mid_campaign_says_what_is_kept_without_tracebacks(tmp_path):
     assert line.endswith("the same command again resumes it")
 
 
+@pytest.mark.slow
 def test_a_density_unplaceable_on_a_later_seed_names_file_seed_and_key(tmp_path, capsys):
     """11 pedestrians fit on a circle of 1.5 m for seeds 1000-1002, not for 1003."""
     doc = TINY | {"episodes": 6, "settings": {"humans": 11, "size": 1.5, "time_limit": 1.0}}
@@ -282,6 +285,7 @@ def test_a_density_unplaceable_on_a_later_seed_names_file_seed_and_key(tmp_path,
 
 # --- --cache-dir ----------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_run_compiles_the_c_step_and_anchor_points_into_cache_dir(tmp_path, home, capsys):
     scenario = tmp_path / "s.yaml"
     scenario.write_text(SCENARIO_C)
@@ -293,6 +297,7 @@ def test_run_compiles_the_c_step_and_anchor_points_into_cache_dir(tmp_path, home
     assert "unavailable" not in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_read_only_home_runs_the_compiled_parts_from_cache_dir_without_warnings(tmp_path):
     """HOME below a file: nothing can be created there, even as root. The C step and the
     compiled generator still run, from --cache-dir, and matplotlib says nothing."""
@@ -314,6 +319,7 @@ def test_a_read_only_home_runs_the_compiled_parts_from_cache_dir_without_warning
         assert noise == [], done.stderr  # no matplotlib warning, no fallback
 
 
+@pytest.mark.slow
 def test_a_campaign_and_its_report_replays_compile_into_the_campaign_cache_dir(tmp_path,
                                                                                home, capsys):
     cache, other = tmp_path / "cache", tmp_path / "other"
@@ -332,6 +338,7 @@ def test_a_campaign_and_its_report_replays_compile_into_the_campaign_cache_dir(t
     assert "unavailable" not in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_long_lived_schedulers_workers_compile_each_campaign_into_its_cache_dir(tmp_path,
                                                                                   home):
     spec = _ADAPTER.validate_python(STEP_C)
@@ -358,6 +365,7 @@ def test_without_a_compiler_run_says_so_once_in_one_correct_line(tmp_path, monke
     assert capsys.readouterr().err == NO_COMPILER + "\n"
 
 
+@pytest.mark.slow
 def test_without_a_compiler_a_campaign_says_so_once(tmp_path, monkeypatch, capfd):
     """Not once per episode, nor again for the report's replays; on a campaign with no
     success the plots draw no empty legend (matplotlib's UserWarning)."""
@@ -382,6 +390,7 @@ def test_a_campaign_with_no_success_plots_without_a_legend_warning(tmp_path):
     assert (tmp_path / "metrics.png").is_file()
 
 
+@pytest.mark.slow
 def test_the_local_cluster_leaves_port_8787_alone(tmp_path, capfd):
     """The dashboard is off and Dask's HTTP server takes a free port: no "port 8787 in
     use" warning when another program (or cluster) holds it."""

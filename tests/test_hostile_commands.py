@@ -127,6 +127,7 @@ def test_reproduce_refuses_an_older_output_with_the_users_file_beside(tmp_path, 
     assert (out / "REPRODUCTION.md").read_text() == "the user's edits"
 
 
+@pytest.mark.slow
 def test_codegen_refuses_a_folder_holding_the_users_file_and_replaces_its_own(tmp_path,
                                                                               capsys):
     config = tmp_path / "c.yaml"
@@ -185,6 +186,7 @@ def _insert(folder: Path, seed, campaign: str | None = None, metrics: str | None
 
 @pytest.mark.parametrize("files", [{"REPORT.md": "# my report", "notes.txt": "mine"},
                                    {"REPORT.md": "# my report"}])
+@pytest.mark.slow
 def test_campaign_refuses_a_folder_holding_the_users_report(campaign, tmp_path, capsys,
                                                             files):
     out = tmp_path / "X"
@@ -245,6 +247,7 @@ def test_ctrl_c_swallowed_by_a_solve_in_reproduce_stops_it_and_publishes_nothing
     assert _tree(out) == before and _hidden(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_a_resumed_campaign_with_an_edited_file_is_refused_and_the_original_resumes(
         campaign, folder, tmp_path, capsys):
     edited = _write(tmp_path / "edited.yaml", TINY | {"settings": {"humans": 2,
@@ -388,6 +391,7 @@ def test_a_store_row_missing_a_metric_is_named(folder, capsys):
 
 
 @pytest.mark.parametrize("what", ["store", "folder"])
+@pytest.mark.slow
 def test_a_read_only_store_is_refused_before_any_episode_runs(folder, tmp_path, capsys,
                                                               what):
     """Two more episodes to run: neither may start (their results would be lost)."""

@@ -61,6 +61,7 @@ def test_constant_velocity_is_the_closed_form_bit_for_bit():
 
 
 @pytest.mark.parametrize("model", MODELS)
+@pytest.mark.slow
 def test_stop_and_restart_happen_at_the_given_times(model):
     goal = {} if model == "constant_velocity" else {"goal": [30.0, 0.0], "preferred_speed": 1.0}
     sc = scenario([{"position": [0.0, 0.0], "velocity": [1.0, 0.0], "stop_at": 1.0,

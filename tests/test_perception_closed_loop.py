@@ -138,6 +138,7 @@ def test_commands_stay_finite_and_limited_with_a_pedestrian_on_the_robot():
     assert s["max_acceleration"] <= sc.robot.a_max + 1e-6
 
 
+@pytest.mark.slow
 def test_laser_run_keeps_the_closest_pass_and_plots_it(thesis, tmp_path):
     from mpc_casadi.report.plots import save_plots
 

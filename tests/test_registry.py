@@ -96,6 +96,7 @@ def cache_folder(tmp_path_factory) -> Path:
 
 
 @pytest.mark.parametrize("solver,layout", GENERATED)
+@pytest.mark.slow
 def test_every_generated_library_agrees_with_its_layout_in_process(solver, layout,
                                                                    cache_folder):
     n, m = 4, 2
@@ -160,6 +161,7 @@ def test_auto_layouts_come_from_the_registry():
         registry.info("gurobi")
 
 
+@pytest.mark.slow
 def test_condensed_is_a_layout_a_scenario_can_pick(tmp_path):
     """The condensed QP runs compiled and in-process from a scenario file, and gives the
     default's first moves."""
@@ -181,6 +183,7 @@ def test_condensed_is_a_layout_a_scenario_can_pick(tmp_path):
     np.testing.assert_allclose(logs["condensed C"]["u"], logs["default"]["u"], atol=1e-5)
 
 
+@pytest.mark.slow
 def test_a_library_whose_record_names_another_structure_is_rebuilt(tmp_path):
     structure = MpcStructure(4, "linear", True, 1, "daqp")
     first = cached_solver(structure, tmp_path, lambda _: None)

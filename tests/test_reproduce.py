@@ -26,6 +26,7 @@ def crossing(tmp_path_factory):
     return status, out
 
 
+@pytest.mark.slow
 def test_one_experiment_writes_its_row_figures_and_run(crossing):
     status, out = crossing
     assert status == 0

@@ -212,6 +212,7 @@ def test_a_plan_in_another_frame_brakes_until_a_usable_plan_comes(ros, thesis, c
     assert err.count("braking: the plan is in frame 'map', odometry in 'odom'") == 1
 
 
+@pytest.mark.slow
 def test_lifecycle_deactivate_publishes_zero_and_stops_cleanup_releases(ros, thesis):
     scenario = thesis("thesis_5_5_crossing")
     loop = Loop(ros, scenario)

@@ -100,6 +100,7 @@ def _bad(tmp_path: Path, body: str) -> Path:
      "controller.horizon: Input should be a valid integer"),
     ("    robot_radius: -0.4\n", "robot_radius: Input should be greater than 0"),
 ])
+@pytest.mark.slow
 def test_the_node_does_not_activate_on_bad_parameters_and_exits_2(tmp_path, body, key):
     pytest.importorskip("rclpy", reason="needs the 'ros' extra: pip install -e '.[ros]'")
     f = _bad(tmp_path, body)
@@ -112,6 +113,7 @@ def test_the_node_does_not_activate_on_bad_parameters_and_exits_2(tmp_path, body
 
 
 @pytest.mark.ros
+@pytest.mark.slow
 def test_a_params_file_without_the_nodes_section_is_refused(tmp_path):
     pytest.importorskip("rclpy", reason="needs the 'ros' extra: pip install -e '.[ros]'")
     f = tmp_path / "p.yaml"
@@ -124,6 +126,7 @@ def test_a_params_file_without_the_nodes_section_is_refused(tmp_path):
         "'/**'); expected its name as the top-level key"]
 
 
+@pytest.mark.slow
 def test_without_the_ros_extra_the_command_says_so_in_one_line_and_the_rest_works():
     hide = "import sys; sys.modules['rclpy'] = None; "
     done = subprocess.run([sys.executable, "-c", hide + "from mpc_casadi.ros.command import "
