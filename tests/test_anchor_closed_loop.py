@@ -47,6 +47,7 @@ def test_the_mpc_tracks_t_new_and_the_log_stays_rectangular():
     assert np.allclose(log["anchor_t_new"][active, 0], log["p"][active])
 
 
+@pytest.mark.slow
 def test_without_anchor_points_the_log_has_no_anchor_records():
     data = dict(CROSSING, duration=1.0, avoidance={"anchor_points": False})
     res = run(scenario_from_dict(data))

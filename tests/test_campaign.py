@@ -139,6 +139,7 @@ def test_one_and_two_workers_give_identical_rows(two_workers, tmp_path):
         "anchor_plain", "plain"}
 
 
+@pytest.mark.slow
 def test_a_finished_campaign_runs_nothing_again_and_an_extended_one_only_the_new(
         two_workers, tmp_path):
     spec, folder = two_workers

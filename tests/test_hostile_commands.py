@@ -201,6 +201,7 @@ def test_campaign_refuses_a_folder_holding_the_users_report(campaign, tmp_path, 
     assert sorted(p.name for p in out.iterdir()) == sorted(files)
 
 
+@pytest.mark.slow
 def test_campaign_refuses_its_older_folder_with_the_users_file_and_resumes_it_without(
         campaign, folder, capsys):
     (folder / "worst" / "notes.txt").write_text("mine")

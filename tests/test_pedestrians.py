@@ -22,7 +22,10 @@ from mpc_casadi.sim.scenario_file import ScenarioError
 TAU = 0.2
 #: A robot far from everyone, standing: what an invisible robot amounts to.
 AWAY = np.array([1e3, 1e3, 0.0, 0.0, 0.4])
-MODELS = ["constant_velocity", "orca", "social_force"]
+#: The social force model's first walk compiles pysocialforce's numba code (about 10 s),
+#: so its cases are in the slow tier.
+SOCIAL_FORCE = pytest.param("social_force", marks=pytest.mark.slow)
+MODELS = ["constant_velocity", "orca", SOCIAL_FORCE]
 
 
 def scenario(obstacles, model="orca", visible=False, walls=(), **extra):
@@ -75,7 +78,7 @@ def test_stop_and_restart_happen_at_the_given_times(model):
     assert x[5] > 0.5  # it did walk before stopping
 
 
-@pytest.mark.parametrize("model", ["orca", "social_force"])
+@pytest.mark.parametrize("model", ["orca", SOCIAL_FORCE])
 def test_a_pedestrian_without_goal_or_velocity_stands(model):
     states = walk(scenario([{"position": [1.0, 2.0]}], model=model), 10)
     assert np.allclose(states[:, 0, :4], [1.0, 2.0, 0.0, 0.0])
@@ -93,7 +96,7 @@ def test_orca_head_on_pedestrians_pass_without_overlap_and_reach_their_goals():
     assert np.abs(states[:, :, 1]).max() > 0.1  # they stepped aside to pass
 
 
-@pytest.mark.parametrize("model", ["orca", "social_force"])
+@pytest.mark.parametrize("model", ["orca", SOCIAL_FORCE])
 def test_an_invisible_robot_is_walked_through_and_a_visible_one_avoided(model):
     robot = np.array([0.0, 0.2, 0.0, 0.0, 0.4])
     ped = [{"position": [-4.0, 0.0], "goal": [4.0, 0.0], "preferred_speed": 1.0}]
@@ -118,7 +121,7 @@ def test_orca_pedestrians_avoid_a_robot_that_drives_at_them():
     assert np.allclose(state[0, :2], [0.0, 3.0], atol=0.05)
 
 
-@pytest.mark.parametrize("model", ["orca", "social_force"])
+@pytest.mark.parametrize("model", ["orca", SOCIAL_FORCE])
 def test_walls_are_not_walked_through(model):
     sc = scenario([{"position": [0.0, 0.0], "goal": [4.0, 0.3], "preferred_speed": 1.0}],
                   model=model, walls=[[[2.0, -5.0], [2.0, 5.0]]])
@@ -127,6 +130,7 @@ def test_walls_are_not_walked_through(model):
     assert x.max() > 0.5  # it did walk towards it
 
 
+@pytest.mark.slow
 def test_social_force_pedestrian_reaches_its_goal_at_its_speed():
     sc = scenario([{"position": [0.0, 0.0], "goal": [6.0, 3.0], "preferred_speed": 0.8}],
                   model="social_force")
@@ -136,7 +140,7 @@ def test_social_force_pedestrian_reaches_its_goal_at_its_speed():
     assert speed.max() <= 0.8 + 1e-9 and np.median(speed) > 0.6
 
 
-@pytest.mark.parametrize("model", ["orca", "social_force"])
+@pytest.mark.parametrize("model", ["orca", SOCIAL_FORCE])
 def test_a_group_keeps_together_and_pedestrians_alone_do_not(model):
     gap = {}
     for group in (None, 0):
