@@ -1,5 +1,6 @@
-"""What several test modules share: the shipped scenarios, the solver parity helpers, the
-twin of the Python and the C controller step, and drawn anchor-point scenes.
+"""What several test modules share: the shipped scenarios, a skip naming the 'crowds'
+extra, the solver parity helpers, the twin of the Python and the C controller step, and
+drawn anchor-point scenes.
 
 One module, imported by the tests as ``support`` (pytest puts tests/ on the path); test
 modules never import each other or conftest.py.
