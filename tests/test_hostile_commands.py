@@ -156,6 +156,7 @@ def test_codegen_refuses_a_folder_holding_the_users_file_and_replaces_its_own(tm
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory):
     """A finished tiny campaign: (its file, its folder); copy the folder to change it."""
+    pytest.importorskip("distributed", reason="needs the 'crowds' extra (Dask)")
     root = tmp_path_factory.mktemp("campaign")
     source = _write(root / "c.yaml", TINY)
     out = root / "out"
