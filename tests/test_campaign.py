@@ -16,13 +16,10 @@ from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
-import psutil
 import pytest
 import yaml
 
-from mpc_casadi.bench.campaign import campaign as bench_campaign
 from mpc_casadi.campaign.families import FAMILIES, FamilySettings, generate
-from mpc_casadi.campaign.runner import EpisodeCache, run_campaign, run_episode
 from mpc_casadi.campaign.spec import _ADAPTER, load_campaign
 from mpc_casadi.campaign.store import RESULTS, Store
 from mpc_casadi.cli import main
@@ -32,6 +29,13 @@ from mpc_casadi.report.metrics import episode_metrics
 from mpc_casadi.sim.adapters import build_controller
 from mpc_casadi.sim.config import load_scenario, scenario_from_dict
 from mpc_casadi.sim.loop import run
+
+# Campaigns run on Dask (which brings psutil, used here to find the workers' processes).
+pytest.importorskip("distributed", reason="needs the 'crowds' extra (Dask)")
+psutil = pytest.importorskip("psutil", reason="needs the 'crowds' extra (Dask)")
+
+from mpc_casadi.bench.campaign import campaign as bench_campaign  # noqa: E402
+from mpc_casadi.campaign.runner import EpisodeCache, run_campaign, run_episode  # noqa: E402
 
 SMALL = {"name": "small", "family": "circle_crossing", "episodes": 3, "seed": 1000,
          "settings": {"humans": 3, "time_limit": 30.0},
@@ -97,6 +101,7 @@ def test_an_unreachable_scheduler_is_one_line(tmp_path, capsys):
     assert code == 2 and "\n" not in err and "--scheduler tcp://127.0.0.1:9: cannot connect" in err
 
 
+@pytest.mark.slow
 def test_a_scene_file_replays_the_campaign_episode_exactly(tmp_path):
     source = write(tmp_path, SMALL)
     scene = tmp_path / "scene.yaml"
@@ -122,6 +127,7 @@ def _workers_alive() -> list:
             if "spawn_main" in " ".join(p.cmdline())]
 
 
+@pytest.mark.slow
 def test_one_and_two_workers_give_identical_rows(two_workers, tmp_path):
     """And the local cluster is shut down with each run: no worker outlives it."""
     spec, folder = two_workers
@@ -133,6 +139,7 @@ def test_one_and_two_workers_give_identical_rows(two_workers, tmp_path):
         "anchor_plain", "plain"}
 
 
+@pytest.mark.slow
 def test_a_finished_campaign_runs_nothing_again_and_an_extended_one_only_the_new(
         two_workers, tmp_path):
     spec, folder = two_workers
@@ -141,6 +148,7 @@ def test_a_finished_campaign_runs_nothing_again_and_an_extended_one_only_the_new
     assert said == ["campaign small: 6 of 6 episodes done, 0 to run"]
 
 
+@pytest.mark.slow
 def test_the_report_gives_rates_with_intervals_and_replays_the_worst(two_workers):
     spec, folder = two_workers
     assert main(["campaign", "report", str(folder), "--replay", "1"]) == 0
@@ -155,6 +163,7 @@ def test_the_report_gives_rates_with_intervals_and_replays_the_worst(two_workers
     assert main(["run", str(replay), "--no-plots", "--out", str(folder / "replayed")]) == 0
 
 
+@pytest.mark.slow
 def test_a_campaign_killed_part_way_resumes_with_every_episode_counted_once(tmp_path):
     doc = SMALL | {"episodes": 6}
     source = write(tmp_path, doc)
@@ -185,6 +194,7 @@ def test_a_campaign_killed_part_way_resumes_with_every_episode_counted_once(tmp_
     assert len({(r["seed"], r["variant"]) for r in rows}) == 12
 
 
+@pytest.mark.slow
 def test_the_c_step_runs_the_same_episodes_as_the_python_step():
     """Also when episodes share what they build (as on a worker): bench campaign compares
     rates on this premise, equal work. With anchor points the C step runs the compiled

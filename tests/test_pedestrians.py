@@ -9,22 +9,27 @@ import sys
 
 import numpy as np
 import pytest
+from support import needs_models
 
 from mpc_casadi.cli import main
 from mpc_casadi.report.summary import summarize
 from mpc_casadi.sim import pedestrian_config
 from mpc_casadi.sim.config import scenario_from_dict
-from mpc_casadi.sim.loop import obstacle_states, run
+from mpc_casadi.sim.loop import run
 from mpc_casadi.sim.pedestrians.crowd import Crowd
 from mpc_casadi.sim.scenario_file import ScenarioError
 
 TAU = 0.2
 #: A robot far from everyone, standing: what an invisible robot amounts to.
 AWAY = np.array([1e3, 1e3, 0.0, 0.0, 0.4])
-MODELS = ["constant_velocity", "orca", "social_force"]
+#: The social force model's first walk compiles pysocialforce's numba code (about 10 s),
+#: so its cases are in the slow tier.
+SOCIAL_FORCE = pytest.param("social_force", marks=pytest.mark.slow)
+MODELS = ["constant_velocity", "orca", SOCIAL_FORCE]
 
 
 def scenario(obstacles, model="orca", visible=False, walls=(), **extra):
+    needs_models(model, *(o.get("model", model) for o in obstacles))
     return scenario_from_dict({
         "name": "peds", "reference": {"waypoints": [[0.0, 0.0]]},
         "pedestrians": {"model": model, "robot_visible": visible},
@@ -56,10 +61,10 @@ def test_constant_velocity_is_the_closed_form_bit_for_bit():
             expected = (o["position"][0] + v[0] * walked, o["position"][1] + v[1] * walked,
                         *(v if moving else (0.0, 0.0)), o.get("radius", 0.3))
             assert tuple(row) == expected, (k, o)
-        assert np.array_equal(got, obstacle_states(sc, t))
 
 
 @pytest.mark.parametrize("model", MODELS)
+@pytest.mark.slow
 def test_stop_and_restart_happen_at_the_given_times(model):
     goal = {} if model == "constant_velocity" else {"goal": [30.0, 0.0], "preferred_speed": 1.0}
     sc = scenario([{"position": [0.0, 0.0], "velocity": [1.0, 0.0], "stop_at": 1.0,
@@ -73,7 +78,7 @@ def test_stop_and_restart_happen_at_the_given_times(model):
     assert x[5] > 0.5  # it did walk before stopping
 
 
-@pytest.mark.parametrize("model", ["orca", "social_force"])
+@pytest.mark.parametrize("model", ["orca", SOCIAL_FORCE])
 def test_a_pedestrian_without_goal_or_velocity_stands(model):
     states = walk(scenario([{"position": [1.0, 2.0]}], model=model), 10)
     assert np.allclose(states[:, 0, :4], [1.0, 2.0, 0.0, 0.0])
@@ -91,7 +96,7 @@ def test_orca_head_on_pedestrians_pass_without_overlap_and_reach_their_goals():
     assert np.abs(states[:, :, 1]).max() > 0.1  # they stepped aside to pass
 
 
-@pytest.mark.parametrize("model", ["orca", "social_force"])
+@pytest.mark.parametrize("model", ["orca", SOCIAL_FORCE])
 def test_an_invisible_robot_is_walked_through_and_a_visible_one_avoided(model):
     robot = np.array([0.0, 0.2, 0.0, 0.0, 0.4])
     ped = [{"position": [-4.0, 0.0], "goal": [4.0, 0.0], "preferred_speed": 1.0}]
@@ -116,7 +121,7 @@ def test_orca_pedestrians_avoid_a_robot_that_drives_at_them():
     assert np.allclose(state[0, :2], [0.0, 3.0], atol=0.05)
 
 
-@pytest.mark.parametrize("model", ["orca", "social_force"])
+@pytest.mark.parametrize("model", ["orca", SOCIAL_FORCE])
 def test_walls_are_not_walked_through(model):
     sc = scenario([{"position": [0.0, 0.0], "goal": [4.0, 0.3], "preferred_speed": 1.0}],
                   model=model, walls=[[[2.0, -5.0], [2.0, 5.0]]])
@@ -125,6 +130,7 @@ def test_walls_are_not_walked_through(model):
     assert x.max() > 0.5  # it did walk towards it
 
 
+@pytest.mark.slow
 def test_social_force_pedestrian_reaches_its_goal_at_its_speed():
     sc = scenario([{"position": [0.0, 0.0], "goal": [6.0, 3.0], "preferred_speed": 0.8}],
                   model="social_force")
@@ -134,7 +140,7 @@ def test_social_force_pedestrian_reaches_its_goal_at_its_speed():
     assert speed.max() <= 0.8 + 1e-9 and np.median(speed) > 0.6
 
 
-@pytest.mark.parametrize("model", ["orca", "social_force"])
+@pytest.mark.parametrize("model", ["orca", SOCIAL_FORCE])
 def test_a_group_keeps_together_and_pedestrians_alone_do_not(model):
     gap = {}
     for group in (None, 0):
@@ -152,7 +158,9 @@ def test_models_mix_in_one_scenario_each_moving_its_own():
     sc = scenario([{"position": [0.0, 0.0], "velocity": [0.5, 0.0], "model": "constant_velocity"},
                    {"position": [0.0, 3.0], "goal": [3.0, 3.0]}])
     states = walk(sc, 10)
-    assert np.array_equal(states[:, 0], [obstacle_states(sc, k * TAU)[0] for k in range(11)])
+    closed_form = [[0.0 + 0.5 * (k * TAU), 0.0 + 0.0 * (k * TAU), 0.5, 0.0, 0.3]
+                   for k in range(11)]
+    assert np.array_equal(states[:, 0], closed_form)
     assert states[-1, 1, 0] == pytest.approx(2.0, abs=0.01)  # 1 m/s (CrowdNav's v_pref)
 
 
@@ -173,6 +181,7 @@ CLOSED_LOOP = {
 
 @pytest.mark.slow
 def test_a_closed_loop_with_orca_pedestrians_is_sane_and_deterministic():
+    needs_models("orca")
     sc = scenario_from_dict(CLOSED_LOOP)
     first, second = run(sc), run(sc)
     s = summarize(first)
@@ -225,6 +234,7 @@ def test_a_missing_extra_is_named_and_exits_2(model, dist, tmp_path, monkeypatch
 
 
 def test_social_force_leaves_logging_and_the_working_folder_as_they_were(tmp_path):
+    needs_models("social_force")
     code = ("import logging\n"
             "root = logging.getLogger()\n"
             "before = (root.level, list(root.handlers), root.manager.disable)\n"

@@ -14,17 +14,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 from hypothesis import assume, example, given, settings
-from test_stagewise import (
+from support import (
     SETTINGS,
     TOL,
     assert_agrees_or_is_better,
     opti,
     problems,
-    random_problem,
     violation_and_cost,
     violation_tol,
 )
 
+from mpc_casadi.bench.problems import random_problem
 from mpc_casadi.codegen import cached_solver, formulation_hash, structure_key
 from mpc_casadi.codegen.cache import PACKAGE_ROOT
 from mpc_casadi.codegen.hot import check_casadi_version
@@ -96,6 +96,7 @@ def cache_folder(tmp_path_factory) -> Path:
 
 
 @pytest.mark.parametrize("solver,layout", GENERATED)
+@pytest.mark.slow
 def test_every_generated_library_agrees_with_its_layout_in_process(solver, layout,
                                                                    cache_folder):
     n, m = 4, 2
@@ -160,6 +161,7 @@ def test_auto_layouts_come_from_the_registry():
         registry.info("gurobi")
 
 
+@pytest.mark.slow
 def test_condensed_is_a_layout_a_scenario_can_pick(tmp_path):
     """The condensed QP runs compiled and in-process from a scenario file, and gives the
     default's first moves."""
@@ -181,6 +183,7 @@ def test_condensed_is_a_layout_a_scenario_can_pick(tmp_path):
     np.testing.assert_allclose(logs["condensed C"]["u"], logs["default"]["u"], atol=1e-5)
 
 
+@pytest.mark.slow
 def test_a_library_whose_record_names_another_structure_is_rebuilt(tmp_path):
     structure = MpcStructure(4, "linear", True, 1, "daqp")
     first = cached_solver(structure, tmp_path, lambda _: None)
