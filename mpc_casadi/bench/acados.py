@@ -74,8 +74,9 @@ BIG = 1e4
 
 
 def stage_parameters(settings: MpcSettings, data: StepData) -> np.ndarray:
-    """(N+1, 6 + 4 M) parameters per stage: tau, ref(i), f u_ref(i), theta(i), and the
-    half-planes (h, l, dl) of step i+1 (the terminal stage only uses tau and ref(N))."""
+    """(N+1, 8 + 4 M) parameters per stage: tau, ref(i), f u_ref(i), theta(i), the
+    half-planes (h, l, dl) of step i+1, and the bounds on the axle's speed ahead and back
+    of stage i (control/proximity.py; the terminal stage only uses tau and ref(N))."""
     n = data.theta.size
     ref = np.asarray(data.ref, float)
     uref = np.zeros((n + 1, 2))
@@ -83,8 +84,9 @@ def stage_parameters(settings: MpcSettings, data: StepData) -> np.ndarray:
     theta = np.append(data.theta, data.theta[-1])
     nxt = np.minimum(np.arange(n + 1) + 1, n)
     h = np.transpose(data.h[:, nxt, :], (1, 0, 2)).reshape(n + 1, -1)
+    ahead, back = (np.append(v, v[-1]) for v in (data.v_forward, data.v_backward))
     return np.column_stack([np.full(n + 1, settings.tau), ref, uref, theta, h,
-                            data.l[:, nxt].T, data.dl[:, nxt].T])
+                            data.l[:, nxt].T, data.dl[:, nxt].T, ahead, back])
 
 
 def build_ocp(horizon: int, settings: MpcSettings, n_slots: int, folder: Path,
@@ -94,10 +96,11 @@ def build_ocp(horizon: int, settings: MpcSettings, n_slots: int, folder: Path,
     slot = slack == "slot" and m > 0
     xi, up, s = ca.SX.sym("xi", 2), ca.SX.sym("up", 2), ca.SX.sym("s", m if slot else 0)
     u, w = ca.SX.sym("u", 2), ca.SX.sym("w", m if slot else 0)
-    p = ca.SX.sym("p", 6 + 4 * m)
+    p = ca.SX.sym("p", 8 + 4 * m)
     tau, ref, uref, theta = p[0], p[1:3], p[3:5], p[5]
     h = ca.reshape(p[6:6 + 2 * m], 2, m).T
     lim, dl = p[6 + 2 * m:6 + 3 * m], p[6 + 3 * m:6 + 4 * m]
+    ahead, back = p[6 + 4 * m], p[7 + 4 * m]
     nxt = xi + tau * u
 
     model = AcadosModel()
@@ -115,7 +118,8 @@ def build_ocp(horizon: int, settings: MpcSettings, n_slots: int, folder: Path,
     else:  # soft (h . xi - l + dl) / dl <= 0, slack per stage; hard h . xi <= l (s <= 1)
         inv = ca.if_else(dl > 1e-9, 1 / ca.fmax(dl, 1e-9), 0)
         planes = ca.vertcat((h @ nxt - lim + dl) * inv, h @ nxt - lim)
-    model.con_h_expr = ca.vertcat(a @ u, u - up, planes)
+    forward = a[2, :] @ u  # the axle's speed, within the proximity law's bounds too
+    model.con_h_expr = ca.vertcat(a @ u, u - up, planes, forward - ahead, forward + back)
     model.cost_y_expr = ca.vertcat(xi - ref, u - uref)
     model.cost_y_expr_e = ca.vertcat(xi - ref, s)
 
@@ -123,15 +127,17 @@ def build_ocp(horizon: int, settings: MpcSettings, n_slots: int, folder: Path,
     ocp.model = model
     ocp.code_export_directory = str(folder / "c_generated_code")
     ocp.dims.N = n
-    ocp.parameter_values = np.zeros(6 + 4 * m)
+    ocp.parameter_values = np.zeros(8 + 4 * m)
     ocp.cost.cost_type = ocp.cost.cost_type_e = "NONLINEAR_LS"
     ocp.cost.W = 2 * np.diag([st.q, st.q, st.r, st.r])  # acados' cost is 1/2 |y|_W^2
     ocp.cost.W_e = 2 * np.diag([st.s, st.s] + [1.0] * s.numel())
     ocp.cost.yref, ocp.cost.yref_e = np.zeros(4), np.zeros(2 + s.numel())
     c = ocp.constraints
     rows = planes.numel()
-    c.lh = np.concatenate([np.array(ca.evalf(lo)).ravel(), [-st.du_max] * 2, [-BIG] * rows])
-    c.uh = np.concatenate([np.array(ca.evalf(hi)).ravel(), [st.du_max] * 2, [0.0] * rows])
+    c.lh = np.concatenate([np.array(ca.evalf(lo)).ravel(), [-st.du_max] * 2, [-BIG] * rows,
+                           [-BIG, 0.0]])
+    c.uh = np.concatenate([np.array(ca.evalf(hi)).ravel(), [st.du_max] * 2, [0.0] * rows,
+                           [0.0, BIG]])
     c.x0 = np.zeros(4 + s.numel())  # xi(k), u(k-1) (and s(0) = 0): set every step
     if slot:
         c.idxbu, c.lbu, c.ubu = 2 + np.arange(m), np.zeros(m), np.full(m, scale)

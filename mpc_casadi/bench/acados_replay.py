@@ -22,7 +22,7 @@ import numpy as np
 
 from ..problem.structure import MpcSettings, StepData
 
-FIELDS = ("xi0", "ref", "theta", "u_last", "h", "l", "dl")
+FIELDS = ("xi0", "ref", "theta", "u_last", "h", "l", "dl", "v_forward", "v_backward")
 
 
 def missing() -> str:
