@@ -43,6 +43,10 @@ TOOL = Path(sys.executable).with_name("mpc-casadi-ros")
 FIELDS = ("rate_hz", "trigger", "latency_ms", "ours_ms", "transit_ms", "perception_ms", "solve_ms")
 
 
+#: How long the controller may take to configure and activate [s].
+STARTUP_TIMEOUT = 120.0
+
+
 def _files(rate: float, trigger: str, seconds: float, folder: Path) -> tuple[Path, Path]:
     """The scenario at ``rate`` and the controller's params file for it."""
     from mpc_casadi.ros.params import params_of_scenario
@@ -79,7 +83,14 @@ def measure(rate: float, trigger: str, seconds: float, folder: Path) -> list[dic
                                   lambda m: rows.append(json.loads(m.data)), 1000)
         executor = SingleThreadedExecutor()
         executor.add_node(probe)
-        time.sleep(3.0)  # the controller configures (solver from the cache) and activates
+        # the controller configures (compiling its solver when the cache has none, 10 s or
+        # more on a loaded machine) and activates: its first status says so
+        deadline = time.monotonic() + STARTUP_TIMEOUT
+        while not rows and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        if not rows:
+            raise RuntimeError(f"the controller sent no status within {STARTUP_TIMEOUT:g} s")
+        rows.clear()
         sim = subprocess.Popen([str(TOOL), "sim", str(scenario_file), "--clock", "wall"],
                                stderr=subprocess.DEVNULL)
         while sim.poll() is None:

@@ -103,7 +103,8 @@ def test_without_anyone_near_nothing_is_bounded():
     far = np.array([[10.0, 0.0, 0.0, 0.0, 0.3]])
     ahead, _ = proximity.stage_limits(LAW, axle, theta, far, 0.2, 0.4, V_TOP)
     np.testing.assert_allclose(ahead, V_TOP)
-    rows, rhs = proximity.approach_rows(LAW, np.zeros(2), 0.0, far, 0.2, 0.4, V_TOP, 0.1, np.zeros(2))
+    rows, rhs = proximity.approach_rows(LAW, np.zeros(2), 0.0, far, 0.2, 0.4, V_TOP, 0.1,
+                                        np.zeros(2))
     assert rows.shape == (0, 2) and rhs.shape == (0,)
 
 

@@ -139,3 +139,21 @@ def test_non_finite_odometry_is_refused_and_an_error_in_the_step_brakes():
     assert ticks[25].reason is Reason.NONE and ticks[30].outcome == Outcome.SOLVED
     assert all(t.reason is Reason.ERROR and t.outcome == Outcome.HOLD for t in ticks[35:])
     assert np.linalg.norm(u[34]) > 0.2 and np.linalg.norm(u[-1]) < np.linalg.norm(u[34])
+
+
+@pytest.mark.parametrize("clock", [0.0, 1.798e9])
+def test_odometry_on_a_wall_clock_is_taken_and_a_non_finite_stamp_refused(clock):
+    """A robot's stamps are seconds since 1970 (1.8e9), far beyond the 1e6 m that bounds a
+    pose: only the pose is held to that bound; the stamp needs to be finite."""
+    pilot = _pilot(**{"controller.horizon": 10})
+    tau = pilot.ctrl.settings.tau
+    pilot.plan("odom", np.array([[0.0, 0.0], [4.0, 0.0]]))
+    pose, ticks = np.array([-0.2, 0.0, 0.0]), []
+    for k in range(8):
+        t = clock + k * tau
+        pilot.odometry(t if k != 5 else math.nan, "odom", pose)
+        pilot.scan(t, SPEC, np.full(SPEC.n_beams, np.inf))
+        ticks.append(pilot.tick(t))
+    assert ticks[3].reason is Reason.NONE and ticks[3].outcome == Outcome.SOLVED
+    assert ticks[5].reason is Reason.ODOMETRY_REFUSED
+    assert ticks[5].log.startswith("braking: odometry refused: stamp nan")

@@ -187,7 +187,9 @@ class Pilot:
     # -- what arrived --------------------------------------------------------------------
     def odometry(self, stamp: float, frame: str, pose: np.ndarray) -> None:
         """An axle pose (3,) [m, m, rad]; refused if not finite (the last one is kept)."""
-        bad = refusal(np.append(pose, stamp), "odometry")
+        # the stamp only needs to be finite: a wall clock's is far beyond FAR
+        bad = refusal(pose, "odometry") or (
+            None if np.isfinite(stamp) else f"odometry refused: stamp {stamp!r}")
         if bad:
             return self.refuse("odometry", bad)
         self._refused.pop("odometry", None)
