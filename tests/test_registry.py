@@ -76,6 +76,8 @@ def test_every_low_level_layout_agrees_with_the_opti_reference(solver, layout, p
 # cost's quadratic part is below 1 (solvers/opti.py)
 @example(problem=dict(seed=1_597_583_220, n=5, m=2, violated=False, far=True))
 @example(problem=dict(seed=621, n=2, m=0, violated=False, far=False))
+# a finite "no bound" on the forward-speed row threw SuperSCS off by 1.1e-4 here
+@example(problem=dict(seed=6901, n=2, m=0, violated=False, far=False))
 @settings(max_examples=10)
 def test_every_plugin_in_the_opti_form_agrees_with_daqp(solver, problem):
     """Linear problems without an active slack: every plugin, QP, cone or NLP, finds the

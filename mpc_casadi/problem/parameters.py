@@ -14,7 +14,7 @@ import casadi as ca
 import numpy as np
 
 from ..base.model import wheel_matrix_entries
-from .structure import MpcSettings, MpcStructure, StepData
+from .structure import NO_SPEED_LIMIT, MpcSettings, MpcStructure, StepData
 
 
 @cache  # called every step by pack_parameters; a structure's layout never changes
@@ -103,8 +103,10 @@ def linear_velocity_rows(P: dict, i: int, big=ca.inf):
                                          P["wheel_distance"]),
                    ca.horzcat(ca.cos(theta), ca.sin(theta)))
     back, ahead = P["v_reverse"], big
-    if "v_forward" in P:
-        back, ahead = ca.fmin(back, P["v_backward"][i]), ca.fmin(big, P["v_forward"][i])
+    if "v_forward" in P:  # NO_SPEED_LIMIT leaves the row as it was: one-sided, unscaled
+        fwd, bwd = P["v_forward"][i], P["v_backward"][i]
+        ahead = ca.if_else(fwd < NO_SPEED_LIMIT, ca.fmin(big, fwd), big)
+        back = ca.if_else(bwd < NO_SPEED_LIMIT, ca.fmin(back, bwd), back)
     lo = ca.vertcat(P["omega_min"], P["omega_min"], -back)
     hi = ca.vertcat(P["omega_max"], P["omega_max"], ahead)
     return a, lo, hi
