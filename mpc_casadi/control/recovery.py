@@ -37,6 +37,9 @@ SPEED_SHARES = (-1.0, 0.0, 0.5, 1.0)
 RAMP_SHARE = 0.8
 #: A candidate must beat braking's clearance by this much to be preferred [m].
 PREFER_BRAKING = 1e-3
+#: Clearances closer than this are a tie, which the earlier candidate keeps: mirror
+#: images tie exactly only along the axes, and rounding must not pick a side [m].
+SCORE_TIE = 1e-9
 #: Steps over which a candidate's closing on people is checked (:func:`closes_in`).
 CLOSING_STEPS = 5
 #: Speed towards someone that counts as not closing in [m/s].
@@ -208,6 +211,6 @@ def escape_inputs(xi0: np.ndarray, u_last: np.ndarray, theta: np.ndarray,
         if closes_in(path, heads, u, obstacles, st, robot_radius):
             continue
         s = clearance(path, obstacles, segments, st.tau, robot_radius, st.epsilon)
-        if s > best_score:
+        if s > best_score + SCORE_TIE:
             best, best_score = u, s
     return best

@@ -30,6 +30,7 @@ static const double YIELD_SPEED = 0.2;  /* constraints.py */
 static const double YIELD_CLEARANCE = 0.1;
 static const double REACH_TOL = 1e-6;
 static const double PREFER_BRAKING = 1e-3; /* recovery.py */
+static const double SCORE_TIE = 1e-9;
 static const double NO_SPEED_LIMIT = 1e3;  /* problem/structure.py */
 static const double BRAKE_SHARE = 0.9;     /* proximity.py */
 static const double MIN_ROW = 1e-6;
@@ -415,7 +416,7 @@ static void escape_inputs(const mpc_inputs* in, int n_obs, int n_walls, const do
       path_of(in->xi0, u, s->tau, path);
       if (closes_in(path, heads, u, in, n_obs, s)) continue;
       const double score = clearance(path, in, n_obs, n_walls, s);
-      if (score > best_score) { memcpy(best, u, sizeof(u)); best_score = score; }
+      if (score > best_score + SCORE_TIE) { memcpy(best, u, sizeof(u)); best_score = score; }
     }
 }
 
