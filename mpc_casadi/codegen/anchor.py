@@ -34,6 +34,7 @@ from ..base.paths import codegen_cache, file_sha256
 from .build import BuildError, find_compiler, run_compiler
 from .cache import check_writable
 from .load import LoadError
+from .shared import SHARED_HEADER, shared_header
 from .templates import text
 
 SOURCE, HEADER, LIBRARY = "anchor_points.c", "anchor_points.h", "libanchor_points.so"
@@ -89,19 +90,22 @@ class OutputC(ctypes.Structure):
 
 
 def library_key() -> str:
-    """Hash of what is baked into the library: its C, its header, the compiler, flags."""
-    blob = "\0".join([text(SOURCE), text(HEADER), str(find_compiler()), " ".join(CFLAGS)])
+    """Hash of what is baked into the library: its C, its headers (the shared numbers'
+    included), the compiler, flags."""
+    blob = "\0".join([text(SOURCE), text(HEADER), shared_header(), str(find_compiler()),
+                      " ".join(CFLAGS)])
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
 def build_library(folder: Path) -> Path:
-    """Write the C and its header into ``folder`` and compile them there."""
+    """Write the C and its headers into ``folder`` and compile them there."""
     cc = find_compiler()
     if cc is None:
         raise BuildError("no C compiler found (set $CC or install cc)")
     folder.mkdir(parents=True, exist_ok=True)
     for name in (SOURCE, HEADER):
         (folder / name).write_text(text(name))
+    (folder / SHARED_HEADER).write_text(shared_header())
     run_compiler([cc, *CFLAGS, "-o", LIBRARY, SOURCE, "-lm"], folder, "anchor-point generator")
     return folder / LIBRARY
 

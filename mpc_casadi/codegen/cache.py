@@ -2,8 +2,10 @@
 
 The folder of a structure is named by a hash of everything baked into the C: the
 :class:`~mpc_casadi.problem.structure.MpcStructure` (layout resolved), casadi's version, the
-compiler, and the source of every module that formulates or generates the QP (the layers
-``base``, ``problem``, ``solvers`` and ``codegen``, templates included). An edit to the
+compiler, the source of every module that formulates or generates the QP (the layers
+``base``, ``problem``, ``solvers`` and ``codegen``, templates included) and the numbers
+the C shares with the Python (``codegen/shared.py``, some from ``perception`` and
+``anchor``). An edit to the
 formulation can never reuse an old library. Weights, limits and step data are runtime
 inputs, so changing them reuses the same library.
 """
@@ -28,6 +30,7 @@ from ..solvers import registry
 from .build import BuildError, build, find_compiler
 from .generate import LIBRARY, generate
 from .load import CompiledMpc, LoadError, load
+from .shared import shared_header
 
 #: Sub-packages of mpc_casadi whose source is part of the cache key.
 FORMULATION_PACKAGES = ("base", "problem", "solvers", "codegen")
@@ -52,7 +55,8 @@ def structure_key(structure: MpcStructure, layout: str | None = None,
     """Hash of everything that is baked into the generated library."""
     resolved = _resolved(structure, layout)
     blob = json.dumps({"structure": asdict(resolved), "casadi": ca.__version__,
-                       "cc": find_compiler(), "source": formulation_hash(Path(root))},
+                       "cc": find_compiler(), "source": formulation_hash(Path(root)),
+                       "shared": shared_header()},
                       sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 

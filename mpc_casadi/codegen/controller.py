@@ -6,21 +6,26 @@ half-planes with margins that yield, the hot-started QP, validation, recovery, f
 braking, the exact command limiter, wheel speeds); ``mpc_controller.h`` declares it with
 plain structs (no CasADi types), so a robot program without Python can call it.
 :func:`write_sources` writes both and ``mpc_controller_layout.h`` (where each block of
-the QP's parameter vector starts) for structures the C covers (:func:`unsupported`);
-:func:`ctypes_structs` gives Python the same structs.
+the QP's parameter vector starts), ``mpc_shared.h`` (the numbers shared with the Python,
+``codegen/shared.py``) and ``mpc_controller_offsets.h`` (where the C puts each field of
+the structs) for structures the C covers (:func:`unsupported`); :func:`ctypes_structs`
+gives Python the same structs, and :func:`layout_mismatch` checks them field by field
+against the C's offsets when the library is loaded.
 """
 
 from __future__ import annotations
 
 import ctypes
-import math
+from collections.abc import Callable
 from dataclasses import fields
 from functools import cache
 from pathlib import Path
 
 from ..perception.social import CREEP_SPEED, INTIMATE_ZONE, PERSONAL_ZONE
+from ..problem import step_constants as step
 from ..problem.parameters import parameter_layout, parameter_size
 from ..problem.structure import MpcSettings, MpcStructure
+from .shared import SHARED_HEADER, shared_header
 from .templates import render, text
 
 #: Obstacles and wall segments one step takes at most (the header's fixed arrays).
@@ -37,6 +42,10 @@ ANCHOR_FILES = ("anchor_points.c", "anchor_points.h")
 STEP_DRIVER = "mpc_step_driver"
 #: Faults injected into every QP solve of a step (``sim/faults.py``), as the C numbers them.
 QP_FAULTS = {None: 0, "solver_failure": 1, "solver_garbage": 2, "library_failure": 3}
+#: The C names of the structs :func:`ctypes_structs` gives, in its order.
+STRUCT_NAMES = ("mpc_settings", "mpc_inputs", "mpc_state", "mpc_outputs")
+#: The generated table of the C's field offsets (``mpc_controller_offsets``).
+OFFSETS_HEADER = "mpc_controller_offsets.h"
 
 
 def unsupported(structure: MpcStructure) -> str | None:
@@ -51,10 +60,13 @@ def unsupported(structure: MpcStructure) -> str | None:
 
 
 def write_sources(structure: MpcStructure, folder: Path) -> None:
-    """``mpc_controller.c``, ``mpc_controller.h`` and ``mpc_controller_layout.h``, the
-    replay driver's C and the anchor-point generator's (:data:`ANCHOR_FILES`)."""
+    """``mpc_controller.c``, ``mpc_controller.h``, ``mpc_controller_layout.h``, ``mpc_shared.h``
+    and ``mpc_controller_offsets.h``, the replay driver's C and the anchor-point
+    generator's (:data:`ANCHOR_FILES`)."""
     n, m = structure.horizon, structure.n_slots
     (folder / SOURCE).write_text(text(SOURCE))
+    (folder / SHARED_HEADER).write_text(shared_header())
+    (folder / OFFSETS_HEADER).write_text(offsets_header(ctypes_structs(n, m)))
     for name in ANCHOR_FILES:
         (folder / name).write_text(text(name))
     (folder / f"{STEP_DRIVER}.c").write_text(text(f"{STEP_DRIVER}.c"))
@@ -76,12 +88,16 @@ def readme(structure: MpcStructure, sources: tuple[str, ...], link: str) -> str:
     structure has none."""
     if unsupported(structure) is not None:
         return ""
+    # the Python's defaults (control/turning.py's TurnParams, control/proximity.py's
+    # ProximitySpeed and constraints.py's PERSON_CLEARANCE take theirs from these); the
+    # radius, margin and fallback steps are the example robot's (a scenario's defaults)
     defaults = dict(MpcSettings().__dict__, robot_radius=0.4, safety_distance=0.3,
                     fallback_steps=5, position_constraints=1, margins_yield=1,
                     acceleration_limit=1, jerk_limit=int(structure.jerk_constraints), turn=1,
-                    turn_start=math.radians(110.0), turn_stop=math.radians(30.0),
-                    turn_rate=0.8, turn_lookahead=0.5, person_clearance=INTIMATE_ZONE,
-                    proximity=1, proximity_zone=PERSONAL_ZONE, proximity_min_speed=CREEP_SPEED)
+                    turn_start=step.TURN_START, turn_stop=step.TURN_STOP,
+                    turn_rate=step.TURN_RATE, turn_lookahead=step.TURN_LOOKAHEAD,
+                    person_clearance=INTIMATE_ZONE, proximity=1, proximity_zone=PERSONAL_ZONE,
+                    proximity_min_speed=CREEP_SPEED)
     items = [f".{k} = {v!r}" for k, v in defaults.items()]
     init = ",\n".join("      " + ", ".join(items[i:i + 4]) for i in range(0, len(items), 4))
     init = "\n" + init + "\n  "
@@ -123,3 +139,41 @@ def ctypes_structs(horizon: int, n_slots: int) -> tuple[type, type, type, type]:
         ("h", _D * 2 * n1 * m1), ("l", _D * n1 * m1), ("dl", _D * n1 * m1),
         ("source", ctypes.c_longlong * m1), ("relaxed", _I * m1)])
     return settings, inputs, state, outputs
+
+
+def _offsets(structs: tuple[type, ...]) -> list[tuple[str, int]]:
+    """(struct.field or sizeof(struct), bytes) of each struct, in order."""
+    rows = []
+    for c_name, struct in zip(STRUCT_NAMES, structs, strict=True):
+        rows += [(f"{c_name}.{name}", getattr(struct, name).offset) for name, _ in struct._fields_]
+        rows.append((f"sizeof({c_name})", ctypes.sizeof(struct)))
+    return rows
+
+
+def offsets_header(structs: tuple[type, ...]) -> str:
+    """``mpc_controller_offsets.h``: the C's ``offsetof`` of each field the ctypes structs
+    name, and each struct's size, in their order (read by ``mpc_controller_offsets``)."""
+    items = [name if name.startswith("sizeof(") else "offsetof({}, {})".format(*name.split("."))
+             for name, _ in _offsets(structs)]
+    return ("/* Where the C puts each field of the step's structs, for the ctypes check\n"
+            " * (generated by mpc_casadi from codegen/controller.py's ctypes_structs). */\n"
+            "#include <stddef.h>\n"
+            f"#define MPC_CTRL_N_OFFSETS {len(items)}\n"
+            "static const long long MPC_CTRL_OFFSETS[MPC_CTRL_N_OFFSETS] = {\n  "
+            + ",\n  ".join(items) + "};\n")
+
+
+def layout_mismatch(offsets: Callable, structs: tuple[type, ...]) -> str | None:
+    """The first field the ctypes ``structs`` place elsewhere than the C does, in one
+    line, or None. ``offsets`` is the library's ``mpc_controller_offsets``."""
+    rows = _offsets(structs)
+    buffer = (ctypes.c_longlong * len(rows))()
+    count = offsets(buffer, len(rows))
+    if count != len(rows):
+        return (f"the C step's structs have {count} fields and sizes, the ctypes ones "
+                f"{len(rows)}")
+    for (name, at), c_at in zip(rows, buffer, strict=True):
+        if at != c_at:
+            where = "is {} bytes" if name.startswith("sizeof(") else "is at byte {}"
+            return f"{name} {where.format(c_at)} in the C, {at} in the ctypes structs"
+    return None

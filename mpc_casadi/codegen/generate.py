@@ -28,6 +28,9 @@ LIBRARY = "libmpc_step.so"
 DRIVER = "mpc_driver"
 #: What the folder was generated for, read back and checked before the library is loaded.
 META = "mpc_step.json"
+#: The flags of every compile line: no contraction into fused multiply-adds (GCC's default
+#: on aarch64), so the C rounds as the Python does, operation by operation.
+CFLAGS = ("-O2", "-ffp-contract=off")
 
 
 @dataclass(frozen=True)
@@ -64,12 +67,12 @@ class Generated:
 
     def library_command(self, cc: str = "cc") -> list[str]:
         """The one compiler call building the shared library (run inside the folder)."""
-        return [cc, "-O2", "-fPIC", "-shared", *self.sources, "-Ivendor/include", "-o",
+        return [cc, *CFLAGS, "-fPIC", "-shared", *self.sources, "-Ivendor/include", "-o",
                 LIBRARY, *self.link_args()]
 
     def driver_command(self, cc: str = "cc") -> list[str]:
         """The one compiler call building the standalone real-time driver."""
-        return [cc, "-O2", f"{DRIVER}.c", *self.sources, "-Ivendor/include", "-o", DRIVER,
+        return [cc, *CFLAGS, f"{DRIVER}.c", *self.sources, "-Ivendor/include", "-o", DRIVER,
                 *self.link_args()]
 
     @property
@@ -79,7 +82,7 @@ class Generated:
 
     def step_driver_command(self, cc: str = "cc") -> list[str]:
         """The compiler call building the replay driver of the whole step."""
-        return [cc, "-O2", f"{controller.STEP_DRIVER}.c", *self.sources, "-Ivendor/include",
+        return [cc, *CFLAGS, f"{controller.STEP_DRIVER}.c", *self.sources, "-Ivendor/include",
                 "-o", controller.STEP_DRIVER, *self.link_args()]
 
 

@@ -20,7 +20,14 @@ from typing import Literal
 import numpy as np
 
 from ..codegen import CompiledMpc
-from ..codegen.controller import MAX_OBSTACLES, MAX_WALLS, QP_FAULTS, ctypes_structs, unsupported
+from ..codegen.controller import (
+    MAX_OBSTACLES,
+    MAX_WALLS,
+    QP_FAULTS,
+    ctypes_structs,
+    layout_mismatch,
+    unsupported,
+)
 from ..problem.structure import MpcSettings, StepResult
 from .constraints import INACTIVE, HalfPlanes
 from .controller import Controller, ControllerState, Outcome, StepOutput
@@ -35,6 +42,20 @@ class CStepUnavailable(RuntimeError):
 
 def _view(field) -> np.ndarray:
     return np.ctypeslib.as_array(field)
+
+
+def check_layout(backend: CompiledMpc, structs: tuple[type, ...]) -> None:
+    """:class:`CStepUnavailable` with one line unless the ctypes ``structs`` put every
+    field where the library's C does (``mpc_controller_offsets``), sizes included."""
+    offsets = backend.symbol("mpc_controller_offsets")
+    if offsets is None:
+        raise CStepUnavailable(f"{backend.library} cannot tell where its structs' fields "
+                               f"are (generated before mpc_controller_offsets existed)")
+    offsets.restype = ctypes.c_int
+    reason = layout_mismatch(offsets, structs)
+    if reason is not None:
+        raise CStepUnavailable(f"{backend.library}: the ctypes structs do not match the C "
+                               f"step's: {reason}")
 
 
 class _Slot:
@@ -63,10 +84,7 @@ class CController:
         self.python, self.backend, self.structure = python, backend, python.structure
         n, m = self.structure.horizon, self.structure.n_slots
         settings_t, inputs_t, state_t, outputs_t = ctypes_structs(n, m)
-        sizes = [ctypes.c_int() for _ in range(4)]
-        backend.symbol("mpc_controller_sizes")(*[ctypes.byref(x) for x in sizes])
-        if [x.value for x in sizes] != [ctypes.sizeof(t) for t in ctypes_structs(n, m)]:
-            raise CStepUnavailable(f"{backend.library}: the C step's structs do not match")
+        check_layout(backend, ctypes_structs(n, m))
         self._step = backend.symbol("mpc_controller_step_state")
         self._step.restype = ctypes.c_int
         self._slot = _Slot(backend)

@@ -36,6 +36,7 @@ from ..base.geometry import (
     wall_lines,
 )
 from ..perception.social import INTIMATE_ZONE, PersonalSpace, social_half_planes
+from ..problem.step_constants import REACH_TOL, YIELD_CLEARANCE, YIELD_SPEED
 
 
 @dataclass(frozen=True)
@@ -55,10 +56,7 @@ class HalfPlanes:
 
 INACTIVE = np.iinfo(np.int64).min
 
-#: Obstacles slower than this are standing: their margin may yield [m/s].
-YIELD_SPEED = 0.2
-#: Where the reference passes this close beyond a contact line, the margin is gone [m].
-YIELD_CLEARANCE = 0.1
+# YIELD_SPEED, YIELD_CLEARANCE and REACH_TOL: problem/step_constants.py, shared with the C
 #: The least margin a person's may yield to [m]: Hall's intimate zone between the bodies
 #: (docs/metrics.md), capped by the margin itself.
 PERSON_CLEARANCE = INTIMATE_ZONE
@@ -216,11 +214,6 @@ def assemble(params: ConstraintParams, robot_pred: np.ndarray, obstacles: np.nda
     for k, (_, src, h, l, dl) in enumerate(candidates[:n_slots]):
         h_all[k], l_all[k], dl_all[k], source[k] = h, l, dl, src
     return HalfPlanes(h_all, l_all, dl_all, source, np.zeros(n_slots, dtype=bool))
-
-
-#: How far inside a moved contact line the braking path stays [m]: above the solvers'
-#: primal tolerances, so the braking path is strictly feasible.
-REACH_TOL = 1e-6
 
 
 def within_reach(planes: HalfPlanes, path: np.ndarray) -> HalfPlanes:

@@ -21,6 +21,7 @@ import numpy as np
 from ..base.model import point_to_wheels, predict_headings, wheel_matrix
 from ..perception.social import PersonalSpace
 from ..problem import velocity
+from ..problem.step_constants import CHECK_TOL, ESCAPE_TOL, SLACK_ACTIVE
 from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
 from . import constraints, proximity
 from .backends import MpcBackend
@@ -28,13 +29,7 @@ from .polygon import into_wheels, project_onto_polygon
 from .recovery import brake_inputs, clearance, escape_inputs, path_of, speed_rows_hold
 from .turning import DEFAULT_TURN, TurnParams, heading_error, is_turning, turn_window, turns
 
-#: Tolerance on constraint satisfaction when a solver's answer is checked [relative].
-CHECK_TOL = 1e-6
-#: A slack above this means a margin is in use.
-SLACK_ACTIVE = 1e-6
-#: The recovery answer gives way to the escape motion when predicted closer than this
-#: to an obstacle or a wall [m].
-ESCAPE_TOL = 0.05
+# CHECK_TOL, SLACK_ACTIVE and ESCAPE_TOL: problem/step_constants.py, shared with the C step
 
 
 class Outcome(enum.IntEnum):

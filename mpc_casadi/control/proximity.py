@@ -28,23 +28,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..perception.social import CREEP_SPEED, PERSONAL_ZONE
+from ..problem.step_constants import BRAKE_SHARE, LOOKAHEAD, MAX_APPROACH, MIN_ROW
 from ..problem.structure import NO_SPEED_LIMIT
 
 #: What the forward-speed row gets where no limit applies: no bound beyond the wheels'.
 NO_LIMIT = NO_SPEED_LIMIT
-#: Share of the acceleration (and jerk) limits that the braking floor counts on: the
-#: forward direction turns with the predicted heading, and the box limits are per
-#: component [-].
-BRAKE_SHARE = 0.9
-#: Most people the limiter keeps a row for, the nearest: its exact projection tries every
-#: pair of rows, and eight is more than ever stand within reach.
-MAX_APPROACH = 8
-#: Steps ahead over which the limiter looks for someone arriving (:func:`approach_rows`):
-#: 1 s, in which a walker covers 1.3 m.
-LOOKAHEAD = 5
-#: Rows whose normal is shorter than this (a person straight beside the axle's line of
-#: motion) are left out of the limiter: the axle cannot move towards them [-].
-MIN_ROW = 1e-6
+# BRAKE_SHARE (of the limits the braking floor counts on), MAX_APPROACH (people the limiter
+# keeps a row for), LOOKAHEAD (steps :func:`approach_rows` looks ahead) and MIN_ROW:
+# problem/step_constants.py, shared with the C step.
 
 
 @dataclass(frozen=True)

@@ -24,21 +24,17 @@ import numpy as np
 from ..base.geometry import point_segment_distance
 from ..base.model import wheel_matrix
 from ..perception.social import CREEP_SPEED, PERSONAL_ZONE
+from ..problem.step_constants import (
+    CLOSING_STEPS,
+    PREFER_BRAKING,
+    RAMP_SHARE,
+    SPEED_SHARES,
+    TURN_SHARES,
+)
 from ..problem.structure import MpcSettings
 
-#: Turn rates of the candidates, as shares of turning on the spot with the wheels at full
-#: speed; right turns first, so that a tie between mirror images goes right.
-TURN_SHARES = (-1.0, -0.5, 0.0, 0.5, 1.0)
-#: Speeds of the candidates, as shares of the top speed the wheels leave at their turn
-#: rate (ahead) or of ``v_reverse`` (back).
-SPEED_SHARES = (-1.0, 0.0, 0.5, 1.0)
-#: Share of du_max by which a candidate's velocity of P changes per step: the rotation of
-#: the robot's frame adds to it.
-RAMP_SHARE = 0.8
-#: A candidate must beat braking's clearance by this much to be preferred [m].
-PREFER_BRAKING = 1e-3
-#: Steps over which a candidate's closing on people is checked (:func:`closes_in`).
-CLOSING_STEPS = 5
+# TURN_SHARES, SPEED_SHARES, RAMP_SHARE, PREFER_BRAKING and CLOSING_STEPS (the steps over
+# which :func:`closes_in` checks): problem/step_constants.py, shared with the C step.
 #: Speed towards someone that counts as not closing in [m/s].
 CREEP = CREEP_SPEED
 #: People farther than this gap are not checked for closing in [m].

@@ -19,19 +19,26 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..base.model import point_to_unicycle
+from ..problem.step_constants import (
+    TURN_LOOKAHEAD,
+    TURN_PROGRESS,
+    TURN_RATE,
+    TURN_START,
+    TURN_STOP,
+)
 
 
 @dataclass(frozen=True)
 class TurnParams:
     """When and how fast the robot turns on the spot."""
 
-    start: float = math.radians(110.0)
-    """Heading error above which turning starts [rad]."""
-    stop: float = math.radians(30.0)
-    """Heading error below which the MPC tracks the reference again [rad]."""
-    rate: float = 0.8
+    start: float = TURN_START
+    """Heading error above which turning starts [rad] (110 degrees)."""
+    stop: float = TURN_STOP
+    """Heading error below which the MPC tracks the reference again [rad] (30 degrees)."""
+    rate: float = TURN_RATE
     """Turn rate of the turn reference [rad/s] (well below the wheels' ~1.7 rad/s)."""
-    lookahead: float = 0.5
+    lookahead: float = TURN_LOOKAHEAD
     """The reference point the heading is compared with: the first at least this far
     from the axle centre [m]; none (the reference is near) means no turning."""
 
@@ -70,6 +77,7 @@ def turn_window(pose: np.ndarray, error: float, horizon: int, tau: float, epsilo
 def turns(u: np.ndarray, theta: float, epsilon: float, error: float,
           params: TurnParams) -> bool:
     """Whether the move u of P (2,) [m/s] at heading theta turns towards ``error`` at a
-    quarter of the turn rate at least (a margin or a wall in the way: it does not)."""
+    share :data:`TURN_PROGRESS` of the turn rate at least (a margin or a wall in the way:
+    it does not)."""
     _, omega = point_to_unicycle(u[0], u[1], theta, epsilon)
-    return bool(omega * math.copysign(1.0, error) >= 0.25 * params.rate)
+    return bool(omega * math.copysign(1.0, error) >= TURN_PROGRESS * params.rate)

@@ -8,6 +8,7 @@
  * -ffp-contract=off to keep it so.
  */
 #include "anchor_points.h"
+#include "mpc_shared.h" /* TINY, CONTACT_TOL, ...: written from the Python */
 
 #include <math.h>
 #include <stdint.h>
@@ -16,11 +17,6 @@
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
 #endif
-#define TINY 1e-12
-#define CONTACT_TOL 1e-6
-#define STANDING_SPEED 1e-9
-#define ACROSS_SPEED 0.05 /* effective.py: slower crossers are standing */
-#define PARALLEL_TOL 1e-3
 
 /* One obstacle as Chapter 4 uses it (collision.py: ObstacleFrame). */
 typedef struct {

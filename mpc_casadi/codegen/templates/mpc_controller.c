@@ -16,33 +16,14 @@
 
 #include "mpc_controller.h"
 #include "mpc_controller_layout.h"
+#include "mpc_controller_offsets.h"
+#include "mpc_shared.h" /* the numbers shared with the Python, written from it */
 #include "mpc_step.h"
 
 #define N MPC_CTRL_N
 #define M MPC_CTRL_M
 #define NC (MPC_MAX_OBSTACLES + MPC_MAX_WALLS)
 
-static const double TINY = 1e-12;          /* base/geometry.py */
-static const double CHECK_TOL = 1e-6;      /* controller.py */
-static const double SLACK_ACTIVE = 1e-6;
-static const double ESCAPE_TOL = 0.05;
-static const double YIELD_SPEED = 0.2;  /* constraints.py */
-static const double YIELD_CLEARANCE = 0.1;
-static const double REACH_TOL = 1e-6;
-static const double PREFER_BRAKING = 1e-3; /* recovery.py */
-static const double NO_SPEED_LIMIT = 1e3;  /* problem/structure.py */
-static const double BRAKE_SHARE = 0.9;     /* proximity.py */
-static const double MIN_ROW = 1e-6;
-#define MAX_APPROACH 8
-#define LOOKAHEAD 5
-static const double TURN_SHARES[] = {-1.0, -0.5, 0.0, 0.5, 1.0}; /* recovery.py */
-static const double SPEED_SHARES[] = {-1.0, 0.0, 0.5, 1.0};
-#define N_TURNS 5
-#define N_SPEEDS 4
-static const double RAMP_SHARE = 0.8;
-static const double CREEP_SPEED = 0.05; /* perception/social.py */
-static const double NEAR = 1.2;         /* PERSONAL_ZONE */
-#define CLOSING_STEPS 5
 /* the limiter's: wheels 4, reverse 1, acceleration 4, jerk 4, towards people */
 #define MAX_ROWS (13 + MAX_APPROACH)
 
@@ -406,8 +387,8 @@ static void escape_inputs(const mpc_inputs* in, int n_obs, int n_walls, const do
   path_of(in->xi0, best, s->tau, path);
   double best_score = clearance(path, in, n_obs, n_walls, s) + PREFER_BRAKING;
   if (!isfinite(best_score)) return;
-  for (int t = 0; t < N_TURNS; t++)
-    for (int k = 0; k < N_SPEEDS; k++) {
+  for (int t = 0; t < N_TURN_SHARES; t++)
+    for (int k = 0; k < N_SPEED_SHARES; k++) {
       escape_candidate(u_last, theta[0], TURN_SHARES[t], SPEED_SHARES[k], s, u, heads);
       if (!speed_rows_hold(u, heads, s, 1e-9, 1e-9, NULL, NULL)
           || !ramps_hold(u, u_last, s->jerk_limit ? u_last2 : NULL, s))
@@ -793,7 +774,7 @@ int mpc_controller_step_state(int mem, const mpc_settings* s, const mpc_state* s
     turning = accepted(&r, theta, st->u_last, st->u_last2, v_forward, v_backward, s);
     for (int k = 0; k < M && turning; k++) turning = !(r.slack[k] > SLACK_ACTIVE);
     turning = turning && omega_of(r.u[0], in->pose[2], s->epsilon) * sign_of(error)
-                             >= 0.25 * s->turn_rate;
+                             >= TURN_PROGRESS * s->turn_rate;
     blocked = !turning;
   }
   ok = turning;
@@ -862,4 +843,9 @@ int mpc_controller_sizes(int* settings, int* inputs, int* state, int* outputs) {
   *state = (int)sizeof(mpc_state);
   *outputs = (int)sizeof(mpc_outputs);
   return 0;
+}
+
+int mpc_controller_offsets(long long* offsets, int capacity) {
+  for (int i = 0; i < MPC_CTRL_N_OFFSETS && i < capacity; i++) offsets[i] = MPC_CTRL_OFFSETS[i];
+  return MPC_CTRL_N_OFFSETS;
 }
