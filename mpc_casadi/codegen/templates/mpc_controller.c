@@ -845,7 +845,8 @@ int mpc_controller_sizes(int* settings, int* inputs, int* state, int* outputs) {
   return 0;
 }
 
-int mpc_controller_offsets(long long* offsets, int capacity) {
+int mpc_controller_offsets(long long* offsets, int capacity, const char** names) {
   for (int i = 0; i < MPC_CTRL_N_OFFSETS && i < capacity; i++) offsets[i] = MPC_CTRL_OFFSETS[i];
+  *names = MPC_CTRL_OFFSET_NAMES;
   return MPC_CTRL_N_OFFSETS;
 }
