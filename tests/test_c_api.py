@@ -23,7 +23,8 @@ def test_the_readme_robot_program_compiles_runs_and_keeps_the_limits(tmp_path):
     program = re.search(r"```c\n(.*?)```", readme, re.S).group(1)
     assert 25 <= len(program.splitlines()) <= 40  # a short program
     (gen.folder / "robot.c").write_text(program)
-    command = re.search(r"\(`(cc -O2 robot\.c[^`]*)`\)", readme.replace("\n", " ")).group(1)
+    command = re.search(r"\(`(cc -O2 -ffp-contract=off robot\.c[^`]*)`\)",
+                        readme.replace("\n", " ")).group(1)
     subprocess.run(command.split(), cwd=gen.folder, check=True, capture_output=True)
     out = subprocess.run(["./robot"], cwd=gen.folder, check=True, capture_output=True,
                          text=True).stdout.splitlines()
