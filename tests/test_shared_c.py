@@ -14,9 +14,10 @@ import numpy as np
 import pytest
 
 from mpc_casadi.anchor import effective
-from mpc_casadi.codegen import anchor, controller, shared
+from mpc_casadi.codegen import anchor, anchor_structs, controller, shared
 from mpc_casadi.codegen.build import find_compiler
 from mpc_casadi.codegen.cache import structure_key
+from mpc_casadi.codegen.layout import layout_mismatch
 from mpc_casadi.control import c_step, constraints, proximity, recovery, turning
 from mpc_casadi.control import controller as py_controller
 from mpc_casadi.control.c_step import CController, CStepUnavailable, c_step_or_python
@@ -171,6 +172,18 @@ def test_a_reordered_field_is_refused_with_one_line_though_the_sizes_match(compi
     python = compiled.python if isinstance(compiled, CController) else compiled
     assert c_step_or_python(python, lines.append) is python
     assert len(lines) == 1 and str(err.value) in lines[0]
+
+
+def test_the_anchor_generator_s_structs_are_checked_field_by_field_too():
+    gen = anchor.compiled_anchor_generator(notify=lambda _: None)
+    table = gen._lib.anchor_offsets
+    assert layout_mismatch(table, anchor_structs.struct_map()) is None
+    swapped = reordered(anchor_structs.ParamsC, "margin_before", "margin_after")
+    assert ctypes.sizeof(swapped) == ctypes.sizeof(anchor_structs.ParamsC)
+    before = anchor_structs.ParamsC.margin_after.offset
+    assert layout_mismatch(table, anchor_structs.struct_map(params=swapped)) == (
+        f"anchor_params.margin_after is at byte {before} in the C, {before - 8} in the "
+        "ctypes structs")
 
 
 def test_every_compile_line_keeps_the_c_s_rounding(compiled):

@@ -31,8 +31,17 @@ from ..anchor.algorithm import (
 )
 from ..anchor.anchor_point import AnchorKind
 from ..base.paths import codegen_cache, file_sha256
+from .anchor_structs import (
+    OFFSETS_HEADER,
+    AvoidanceC,
+    OutputC,
+    ParamsC,
+    offsets_header,
+    struct_map,
+)
 from .build import BuildError, find_compiler, run_compiler
 from .cache import check_writable
+from .layout import layout_mismatch
 from .load import LoadError
 from .shared import SHARED_HEADER, shared_header
 from .templates import text
@@ -41,26 +50,12 @@ SOURCE, HEADER, LIBRARY = "anchor_points.c", "anchor_points.h", "libanchor_point
 #: How the library is compiled: no contraction into fused multiply-adds, so the C rounds
 #: as the Python does, operation by operation.
 CFLAGS = ("-O2", "-std=c99", "-fPIC", "-shared", "-ffp-contract=off")
-MAX_CORNERS = 5
 #: The C's numbering of the enums (anchor_points.h).
 STOPS = (StopReason.NO_COLLISION, StopReason.ALREADY_AVOIDED, StopReason.MAP, StopReason.LIMIT)
 KINDS = (AnchorKind.TANGENT, AnchorKind.ESCAPE, AnchorKind.CORNER)
 ERR_T_NEW, ERR_T_REF, ERR_WORK, ERR_SIZE = -1, -2, -3, -4
 
 _D, _I, _P = ctypes.c_double, ctypes.c_int, ctypes.POINTER(ctypes.c_double)
-
-
-class ParamsC(ctypes.Structure):
-    _fields_ = [(name, _D) for name in ("tau", "speed", "robot_radius", "safety_distance",
-                                        "point_offset", "margin_before", "margin_after",
-                                        "crossing_speed")] + [("max_avoidances", _I)]
-
-
-class AvoidanceC(ctypes.Structure):
-    _fields_ = [("obstacle", _I), ("reference_point", _D * 2), ("anchor_point", _D * 2),
-                ("start_point", _D * 2), ("finish_point", _D * 2), ("merging_point", _D * 2),
-                ("corners", _D * (2 * MAX_CORNERS)), ("n_corners", _I), ("k_c", _I),
-                ("n_c", _I), ("t_c", _D), ("v_r", _D), ("kind", _I), ("ref_index", _I)]
 
 
 def _numpy_dtype(struct: type) -> np.dtype:
@@ -81,19 +76,11 @@ def _field_format(t: type) -> tuple | type:
 AVOIDANCE_DTYPE = _numpy_dtype(AvoidanceC)
 
 
-class OutputC(ctypes.Structure):
-    _fields_ = [("t_new", _P), ("t_new_capacity", _I), ("t_new_len", _I), ("t_ref", _P),
-                ("t_ref_capacity", _I), ("t_ref_len", _I),
-                ("avoidances", ctypes.POINTER(AvoidanceC)), ("n_avoidances", _I),
-                ("has_merging_point", _I), ("merging_point", _D * 2), ("stop", _I),
-                ("rejected", _I)]
-
-
 def library_key() -> str:
     """Hash of what is baked into the library: its C, its headers (the shared numbers'
     included), the compiler, flags."""
-    blob = "\0".join([text(SOURCE), text(HEADER), shared_header(), str(find_compiler()),
-                      " ".join(CFLAGS)])
+    blob = "\0".join([text(SOURCE), text(HEADER), shared_header(), offsets_header(),
+                      str(find_compiler()), " ".join(CFLAGS)])
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
@@ -106,6 +93,7 @@ def build_library(folder: Path) -> Path:
     for name in (SOURCE, HEADER):
         (folder / name).write_text(text(name))
     (folder / SHARED_HEADER).write_text(shared_header())
+    (folder / OFFSETS_HEADER).write_text(offsets_header())
     run_compiler([cc, *CFLAGS, "-o", LIBRARY, SOURCE, "-lm"], folder, "anchor-point generator")
     return folder / LIBRARY
 
@@ -151,11 +139,12 @@ class CAnchorGenerator:
         except OSError as err:
             raise LoadError(f"{library}: cannot load ({err})") from None
         self.library = Path(library)
-        sizes = [ctypes.c_int() for _ in range(3)]
-        self._lib.anchor_sizes(*[ctypes.byref(x) for x in sizes])
-        if [x.value for x in sizes] != [ctypes.sizeof(t) for t in (ParamsC, AvoidanceC,
-                                                                    OutputC)]:
-            raise LoadError(f"{library}: the generator's structs do not match")
+        table = getattr(self._lib, "anchor_offsets", None)
+        reason = ("it cannot tell where its structs' fields are" if table is None
+                  else layout_mismatch(table, struct_map()))
+        if reason is not None:
+            raise LoadError(f"{library}: the ctypes structs do not match the generator's: "
+                            f"{reason}")
         self._modify = self._lib.anchor_modify
         self._modify.restype = _I
         v = ctypes.c_void_p  # addresses as ints: cheaper than pointer objects per call

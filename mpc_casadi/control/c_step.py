@@ -25,9 +25,10 @@ from ..codegen.controller import (
     MAX_WALLS,
     QP_FAULTS,
     ctypes_structs,
-    layout_mismatch,
+    struct_map,
     unsupported,
 )
+from ..codegen.layout import layout_mismatch
 from ..problem.structure import MpcSettings, StepResult
 from .constraints import INACTIVE, HalfPlanes
 from .controller import Controller, ControllerState, Outcome, StepOutput
@@ -51,8 +52,8 @@ def check_layout(backend: CompiledMpc, structs: tuple[type, ...]) -> None:
     if offsets is None:
         raise CStepUnavailable(f"{backend.library} cannot tell where its structs' fields "
                                f"are (generated before mpc_controller_offsets existed)")
-    offsets.restype = ctypes.c_int
-    reason = layout_mismatch(offsets, structs)
+    n, m = backend.structure.horizon, backend.structure.n_slots
+    reason = layout_mismatch(offsets, struct_map(n, m, structs))
     if reason is not None:
         raise CStepUnavailable(f"{backend.library}: the ctypes structs do not match the C "
                                f"step's: {reason}")

@@ -9,6 +9,7 @@
  */
 #include "anchor_points.h"
 #include "mpc_shared.h" /* TINY, CONTACT_TOL, ...: written from the Python */
+#include "anchor_offsets.h" /* where the ctypes structs expect each field */
 
 #include <math.h>
 #include <stdint.h>
@@ -46,6 +47,12 @@ void anchor_sizes(int *params, int *avoidance, int *output) {
   *params = (int)sizeof(anchor_params);
   *avoidance = (int)sizeof(anchor_avoidance);
   *output = (int)sizeof(anchor_output);
+}
+
+int anchor_offsets(long long *offsets, int capacity, const char **names) {
+  for (int i = 0; i < ANCHOR_N_OFFSETS && i < capacity; i++) offsets[i] = ANCHOR_OFFSETS[i];
+  *names = ANCHOR_OFFSET_NAMES;
+  return ANCHOR_N_OFFSETS;
 }
 
 size_t anchor_work_bytes(int n_obs, int capacity) {

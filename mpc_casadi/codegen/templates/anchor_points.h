@@ -68,6 +68,11 @@ typedef struct {
 
 /* sizeof the three structs above (a binding checks its own against them). */
 void anchor_sizes(int *params, int *avoidance, int *output);
+/* Where each field of the three structs is, for bindings that check theirs field by
+ * field: offsetof of each field the Python's ctypes structs name, each struct followed by
+ * its sizeof (the generated anchor_offsets.h); *names gets their names, space-separated.
+ * Writes at most capacity offsets; returns how many there are. */
+int anchor_offsets(long long *offsets, int capacity, const char **names);
 
 /* Bytes of work memory for n_obs obstacles and T_new of at most capacity points. */
 size_t anchor_work_bytes(int n_obs, int capacity);
