@@ -142,7 +142,6 @@ def ctypes_structs(horizon: int, n_slots: int) -> tuple[type, type, type, type]:
     return settings, inputs, state, outputs
 
 
-
 def struct_map(horizon: int, n_slots: int, structs: tuple[type, ...] | None = None
                ) -> dict[str, type]:
     """C name -> ctypes struct, of :func:`ctypes_structs` (or ``structs`` given)."""
