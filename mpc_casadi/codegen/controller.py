@@ -6,21 +6,26 @@ half-planes with margins that yield, the hot-started QP, validation, recovery, f
 braking, the exact command limiter, wheel speeds); ``mpc_controller.h`` declares it with
 plain structs (no CasADi types), so a robot program without Python can call it.
 :func:`write_sources` writes both and ``mpc_controller_layout.h`` (where each block of
-the QP's parameter vector starts) for structures the C covers (:func:`unsupported`);
-:func:`ctypes_structs` gives Python the same structs.
+the QP's parameter vector starts), ``mpc_shared.h`` (the numbers shared with the Python,
+``codegen/shared.py``) and ``mpc_controller_offsets.h`` (where the C puts each field of
+the structs) for structures the C covers (:func:`unsupported`); :func:`ctypes_structs`
+gives Python the same structs, and :func:`.layout.layout_mismatch` checks them field by field
+against the C's offsets when the library is loaded.
 """
 
 from __future__ import annotations
 
 import ctypes
-import math
 from dataclasses import fields
 from functools import cache
 from pathlib import Path
 
 from ..perception.social import CREEP_SPEED, INTIMATE_ZONE, PERSONAL_ZONE
+from ..problem import step_constants as step
 from ..problem.parameters import parameter_layout, parameter_size
 from ..problem.structure import MpcSettings, MpcStructure
+from . import anchor_structs, layout
+from .shared import SHARED_HEADER, shared_header
 from .templates import render, text
 
 #: Obstacles and wall segments one step takes at most (the header's fixed arrays).
@@ -37,6 +42,10 @@ ANCHOR_FILES = ("anchor_points.c", "anchor_points.h")
 STEP_DRIVER = "mpc_step_driver"
 #: Faults injected into every QP solve of a step (``sim/faults.py``), as the C numbers them.
 QP_FAULTS = {None: 0, "solver_failure": 1, "solver_garbage": 2, "library_failure": 3}
+#: The C names of the structs :func:`ctypes_structs` gives, in its order.
+STRUCT_NAMES = ("mpc_settings", "mpc_inputs", "mpc_state", "mpc_outputs")
+#: The generated table of the C's field offsets (``mpc_controller_offsets``).
+OFFSETS_HEADER = "mpc_controller_offsets.h"
 
 
 def unsupported(structure: MpcStructure) -> str | None:
@@ -51,10 +60,14 @@ def unsupported(structure: MpcStructure) -> str | None:
 
 
 def write_sources(structure: MpcStructure, folder: Path) -> None:
-    """``mpc_controller.c``, ``mpc_controller.h`` and ``mpc_controller_layout.h``, the
-    replay driver's C and the anchor-point generator's (:data:`ANCHOR_FILES`)."""
+    """``mpc_controller.c``, ``mpc_controller.h``, ``mpc_controller_layout.h``, ``mpc_shared.h``
+    and ``mpc_controller_offsets.h``, the replay driver's C and the anchor-point
+    generator's (:data:`ANCHOR_FILES`, with its ``anchor_offsets.h``)."""
     n, m = structure.horizon, structure.n_slots
     (folder / SOURCE).write_text(text(SOURCE))
+    (folder / SHARED_HEADER).write_text(shared_header())
+    (folder / OFFSETS_HEADER).write_text(offsets_header(n, m))
+    (folder / anchor_structs.OFFSETS_HEADER).write_text(anchor_structs.offsets_header())
     for name in ANCHOR_FILES:
         (folder / name).write_text(text(name))
     (folder / f"{STEP_DRIVER}.c").write_text(text(f"{STEP_DRIVER}.c"))
@@ -76,12 +89,16 @@ def readme(structure: MpcStructure, sources: tuple[str, ...], link: str) -> str:
     structure has none."""
     if unsupported(structure) is not None:
         return ""
+    # the Python's defaults (control/turning.py's TurnParams, control/proximity.py's
+    # ProximitySpeed and constraints.py's PERSON_CLEARANCE take theirs from these); the
+    # radius, margin and fallback steps are the example robot's (a scenario's defaults)
     defaults = dict(MpcSettings().__dict__, robot_radius=0.4, safety_distance=0.3,
                     fallback_steps=5, position_constraints=1, margins_yield=1,
                     acceleration_limit=1, jerk_limit=int(structure.jerk_constraints), turn=1,
-                    turn_start=math.radians(110.0), turn_stop=math.radians(30.0),
-                    turn_rate=0.8, turn_lookahead=0.5, person_clearance=INTIMATE_ZONE,
-                    proximity=1, proximity_zone=PERSONAL_ZONE, proximity_min_speed=CREEP_SPEED)
+                    turn_start=step.TURN_START, turn_stop=step.TURN_STOP,
+                    turn_rate=step.TURN_RATE, turn_lookahead=step.TURN_LOOKAHEAD,
+                    person_clearance=INTIMATE_ZONE, proximity=1, proximity_zone=PERSONAL_ZONE,
+                    proximity_min_speed=CREEP_SPEED)
     items = [f".{k} = {v!r}" for k, v in defaults.items()]
     init = ",\n".join("      " + ", ".join(items[i:i + 4]) for i in range(0, len(items), 4))
     init = "\n" + init + "\n  "
@@ -104,8 +121,8 @@ def ctypes_structs(horizon: int, n_slots: int) -> tuple[type, type, type, type]:
     """(settings, inputs, state, outputs): ``mpc_controller.h``'s structs for N, M."""
     n1, m1 = horizon + 1, n_slots + 1
 
-    def struct(name, layout):
-        return type(name, (ctypes.Structure,), {"_fields_": layout})
+    def struct(name, rows):
+        return type(name, (ctypes.Structure,), {"_fields_": rows})
 
     settings = struct("MpcSettingsC", [(f.name, _D) for f in fields(MpcSettings)]
                       + list(STEP_SETTINGS))
@@ -123,3 +140,16 @@ def ctypes_structs(horizon: int, n_slots: int) -> tuple[type, type, type, type]:
         ("h", _D * 2 * n1 * m1), ("l", _D * n1 * m1), ("dl", _D * n1 * m1),
         ("source", ctypes.c_longlong * m1), ("relaxed", _I * m1)])
     return settings, inputs, state, outputs
+
+
+def struct_map(horizon: int, n_slots: int, structs: tuple[type, ...] | None = None
+               ) -> dict[str, type]:
+    """C name -> ctypes struct, of :func:`ctypes_structs` (or ``structs`` given)."""
+    return dict(zip(STRUCT_NAMES, structs or ctypes_structs(horizon, n_slots), strict=True))
+
+
+def offsets_header(horizon: int, n_slots: int) -> str:
+    """``mpc_controller_offsets.h``: the C's offsets of the fields of :func:`ctypes_structs`
+    (read back by ``mpc_controller_offsets``, checked by :func:`.layout.layout_mismatch`)."""
+    return layout.offsets_header(struct_map(horizon, n_slots), "mpc_ctrl",
+                                 "codegen/controller.py's ctypes_structs")

@@ -8,6 +8,8 @@
  * -ffp-contract=off to keep it so.
  */
 #include "anchor_points.h"
+#include "mpc_shared.h" /* TINY, CONTACT_TOL, ...: written from the Python */
+#include "anchor_offsets.h" /* where the ctypes structs expect each field */
 
 #include <math.h>
 #include <stdint.h>
@@ -16,11 +18,6 @@
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
 #endif
-#define TINY 1e-12
-#define CONTACT_TOL 1e-6
-#define STANDING_SPEED 1e-9
-#define ACROSS_SPEED 0.05 /* effective.py: slower crossers are standing */
-#define PARALLEL_TOL 1e-3
 
 /* One obstacle as Chapter 4 uses it (collision.py: ObstacleFrame). */
 typedef struct {
@@ -50,6 +47,12 @@ void anchor_sizes(int *params, int *avoidance, int *output) {
   *params = (int)sizeof(anchor_params);
   *avoidance = (int)sizeof(anchor_avoidance);
   *output = (int)sizeof(anchor_output);
+}
+
+int anchor_offsets(long long *offsets, int capacity, const char **names) {
+  for (int i = 0; i < ANCHOR_N_OFFSETS && i < capacity; i++) offsets[i] = ANCHOR_OFFSETS[i];
+  *names = ANCHOR_OFFSET_NAMES;
+  return ANCHOR_N_OFFSETS;
 }
 
 size_t anchor_work_bytes(int n_obs, int capacity) {
