@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from mpc_casadi.control import recovery
@@ -54,6 +54,10 @@ def draw(d):
 
 
 @given(scene)
+# mirror images in a tie along the axes, and a person on the robot itself
+@example({"speed": 0.0, "heading": 0.0, "people": [(1.0, 0.0, -1.0, 0.0)], "angle": 10.0})
+@example({"speed": 0.25, "heading": 0.0, "people": [(5.8e-152, 0.0, 0.25, 0.0)],
+          "angle": 10.0})
 @settings(max_examples=40, deadline=None)
 def test_the_escape_turns_with_the_world(d):
     """Turn and move the whole scene: the chosen motion is the same one, turned."""

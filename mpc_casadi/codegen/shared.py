@@ -35,8 +35,8 @@ def shared_values() -> dict[str, tuple[object, str]]:
     }
     for name in ("CHECK_TOL", "SLACK_ACTIVE", "ESCAPE_TOL", "YIELD_SPEED", "YIELD_CLEARANCE",
                  "REACH_TOL", "TURN_SHARES", "SPEED_SHARES", "RAMP_SHARE", "PREFER_BRAKING",
-                 "SCORE_TIE", "CLOSING_STEPS", "BRAKE_SHARE", "MAX_APPROACH", "LOOKAHEAD",
-                 "MIN_ROW", "TURN_PROGRESS"):
+                 "SCORE_TIE", "NO_DIRECTION", "CLOSING_STEPS", "BRAKE_SHARE", "MAX_APPROACH",
+                 "LOOKAHEAD", "MIN_ROW", "TURN_PROGRESS"):
         values[name] = (getattr(step, name), here)
     return values
 

@@ -26,6 +26,7 @@ from ..base.model import wheel_matrix
 from ..perception.social import CREEP_SPEED, PERSONAL_ZONE
 from ..problem.step_constants import (
     CLOSING_STEPS,
+    NO_DIRECTION,
     PREFER_BRAKING,
     RAMP_SHARE,
     SCORE_TIE,
@@ -135,7 +136,7 @@ def closes_in(path: np.ndarray, heads: np.ndarray, u: np.ndarray, obstacles: np.
         line = obs[:, :2] + st.tau * i * obs[:, 2:4] - axle
         dist = np.hypot(line[:, 0], line[:, 1])
         gap = dist - obs[:, 4] - robot_radius
-        near = (gap < NEAR) & (dist > 0)
+        near = (gap < NEAR) & (dist > NO_DIRECTION)
         if not near.any():
             continue
         towards = (line[near] @ velocity) / dist[near]

@@ -47,6 +47,8 @@ PREFER_BRAKING = 1e-3
 #: Clearances closer than this are a tie, which the earlier candidate keeps: mirror
 #: images tie exactly only along the axes, and rounding must not pick a side [m].
 SCORE_TIE = 1e-9
+#: Nearer than this to the axle, a person gives no direction to close in along [m].
+NO_DIRECTION = 1e-9
 #: Steps over which a candidate's closing on people is checked (recovery.closes_in).
 CLOSING_STEPS = 5
 

@@ -367,7 +367,7 @@ static int closes_in(const double path[N + 1][2], const double heads[N], const d
       if (!finite_row(o, 5)) continue;
       const double lx = o[0] + s->tau * i * o[2] - ax, ly = o[1] + s->tau * i * o[3] - ay;
       const double dist = hypot(lx, ly), gap = dist - o[4] - s->robot_radius;
-      if (!(gap < NEAR && dist > 0)) continue;
+      if (!(gap < NEAR && dist > NO_DIRECTION)) continue;
       const double towards = (lx * vel[0] + ly * vel[1]) / dist;
       towards_max = any ? fmax(towards_max, towards) : towards;
       if (!any || gap < nearest) { nearest = gap; away = -towards; }
