@@ -60,6 +60,11 @@ def test_the_example_params_file_is_valid_and_uses_nav2_names():
     ({"robot": 1, "robot.radius": 0.4}, "f.yaml: robot: is a value and a section"),
     ({"avoidance.anchor_points": True, "plan_mode": "goals"},
      "f.yaml: avoidance.anchor_points: the anchor-point generator bends a timed plan"),
+    ({"avoidance.anchor_points": True},  # plan_mode's default is progress
+     "f.yaml: avoidance.anchor_points: the anchor-point generator bends a timed plan, and "
+     "plan_mode is progress; expected plan_mode: track"),
+    ({"plan_mode": "progres"}, "f.yaml: plan_mode: Input should be 'track', 'goals' or "
+     "'progress' (got 'progres')"),
 ])
 def test_a_bad_parameter_is_one_line_naming_the_file_and_the_key(values, expected):
     with pytest.raises(ScenarioError) as err:
@@ -160,3 +165,11 @@ def test_a_bad_command_line_override_is_blamed_on_the_command_line_not_the_file(
     with pytest.raises(ScenarioError, match=r"^-p \(command line\): controller_frequency"):
         read({"controller_frequency": 10.0, "controller.tau": 0.2}, "p.yaml",
              frozenset({"controller_frequency"}))
+    with pytest.raises(ScenarioError, match=r"^-p \(command line\): avoidance.anchor_points: "
+                       r".* plan_mode is progress"):
+        read({"plan_mode": "progress", "avoidance.anchor_points": True}, "p.yaml",
+             frozenset({"plan_mode"}))
+    with pytest.raises(ScenarioError, match=r"^p\.yaml: avoidance.anchor_points: .* goals"):
+        read({"plan_mode": "goals", "avoidance.anchor_points": True}, "p.yaml", cli)
+    with pytest.raises(ScenarioError, match=r"^-p \(command line\): plan_mode: Input should"):
+        read({"plan_mode": "timed"}, "p.yaml", frozenset({"plan_mode"}))

@@ -27,8 +27,9 @@ def _pilot(**values) -> Pilot:
     return Pilot(params, adapters.build_controller(scenario_of(params), notify=lambda m: None))
 
 
-def test_the_plans_end_stops_the_robot_within_the_acceleration_limit_and_says_so_once():
-    pilot = _pilot(**{"controller.horizon": 10})
+@pytest.mark.parametrize("mode", ["progress", "track"])
+def test_the_plans_end_stops_the_robot_within_the_acceleration_limit_and_says_so_once(mode):
+    pilot = _pilot(**{"controller.horizon": 10, "plan_mode": mode})
     tau, a_max = pilot.ctrl.settings.tau, pilot.params.robot.a_max
     pose = np.array([-0.2, 0.0, 0.0])  # P at the plan's start
     pilot.plan("odom", np.array([[0.0, 0.0], [2.0, 0.0]]))
@@ -49,7 +50,11 @@ def test_the_plans_end_stops_the_robot_within_the_acceleration_limit_and_says_so
     assert np.linalg.norm(u[-1]) == 0.0 and not ticks[-1].publish  # at rest: silent
     assert ticks[ends[0]].publish  # ... after commanding the stop
     p = point_position(pose, pilot.params.robot.epsilon)
-    assert np.linalg.norm(p - [2.0, 0.0]) <= pilot.params.xy_goal_tolerance + 0.05
+    tol = pilot.params.xy_goal_tolerance
+    if mode == "track":  # the tolerance at P: base_link stands epsilon short
+        assert np.linalg.norm(p - [2.0, 0.0]) <= tol + 0.05
+    else:  # at base_link, as Nav2's goal checker reads it
+        assert np.linalg.norm(pose[:2] - [2.0, 0.0]) <= tol
 
 
 def test_without_odometry_nothing_is_commanded():
@@ -86,7 +91,8 @@ def _drive(step: str, anchor_points: bool) -> tuple[Pilot, np.ndarray]:
     """60 ticks along a plan between walls, a person crossing it northwards at 0.5 m/s."""
     segments = np.array([[[-1.0, 0.9], [4.0, 0.9]], [[1.5, -0.5], [1.5, -0.2]]])
     pilot = _pilot(**{"controller.horizon": 10, "controller.step": step,
-                      "avoidance.anchor_points": anchor_points, "people_topic": "people"})
+                      "avoidance.anchor_points": anchor_points, "people_topic": "people",
+                      "plan_mode": "track"})
     tau, pose, u = pilot.ctrl.settings.tau, np.array([-0.2, 0.0, 0.0]), []
     pilot.plan("odom", np.array([[0.0, 0.0], [3.0, 0.0]]))
     for k in range(60):

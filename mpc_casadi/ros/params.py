@@ -29,9 +29,9 @@ from ..sim.config import (
     AvoidanceConfig,
     ControllerConfig,
     ReferenceConfig,
-    ReferenceMode,
     RobotConfig,
     Scenario,
+    ScenarioReferenceMode,
     SensorConfig,
     Size,
 )
@@ -60,15 +60,18 @@ class NodeParams:
     """Radius of the circle enclosing the robot [m] (Nav2's costmap name); sets
     ``robot.radius``, and must agree with it when both are given. [robot.radius]"""
     desired_linear_vel: Annotated[float, Field(gt=0, le=100)] = 0.36
-    """Speed the plan is timed at [m/s] (Nav2's Regulated Pure Pursuit name; the
-    scenario's ``reference.speed``). [0.36]"""
+    """Speed along the plan [m/s] (Nav2's Regulated Pure Pursuit name; the scenario's
+    ``reference.speed``). [0.36]"""
     xy_goal_tolerance: Annotated[float, Field(gt=0, le=100)] = 0.1
-    """Distance of P to the plan's end (or to a goal) that counts as reached [m] (Nav2's
-    goal checker name; the scenario's ``reference.goal_tolerance``). [0.1]"""
-    plan_mode: ReferenceMode = "track"
-    """``track``: the plan is a path timed at ``desired_linear_vel`` from the first control
-    step on it; ``goals``: each pose of the plan is a goal in turn (the scenario's
-    ``reference.mode``). [track]"""
+    """Distance to the plan's end that counts as reached [m] (Nav2's goal checker name;
+    the scenario's ``reference.goal_tolerance``): of ``base_link`` with ``plan_mode:
+    progress``, as Nav2 reads it; of P with ``track`` and ``goals``. [0.1]"""
+    plan_mode: ScenarioReferenceMode = "progress"
+    """``progress``: the plan is ``base_link``'s path, followed by progress along it at
+    ``desired_linear_vel``, each new plan taken from where the robot is; ``track``: a
+    path timed at ``desired_linear_vel`` from the first control step on it (the thesis's);
+    ``goals``: each pose of the plan is a goal in turn (the scenario's ``reference.mode``,
+    ``ros/following.py``). [progress]"""
     odom_topic: Topic = "odom"
     """``nav_msgs/Odometry``: the robot's axle pose, in the plan's frame. [odom]"""
     scan_topic: Topic = "scan"
@@ -119,12 +122,6 @@ class NodeParams:
     """The scenario's ``controller`` section."""
     avoidance: AvoidanceConfig = field(default_factory=AvoidanceConfig)
     """The scenario's ``avoidance`` section."""
-
-    def __post_init__(self) -> None:
-        if self.avoidance.anchor_points and self.plan_mode == "goals":
-            raise ValueError("avoidance.anchor_points: the anchor-point generator bends a "
-                             "timed plan; expected plan_mode: track, or anchor_points: "
-                             "false with goals")
 
     @property
     def frequency(self) -> float:
@@ -199,6 +196,12 @@ def from_parameters(values: dict[str, Any], source: str = "parameters",
     ours = {k: v for k, v in values.items()
             if k not in ROS_OWN and not k.startswith(ROS_OWN_PREFIXES)}
     params = _validated(_nested(ours, source), source, cli)
+    if params.avoidance.anchor_points and params.plan_mode != "track":
+        origin = COMMAND_LINE if {"avoidance.anchor_points", "plan_mode"} & cli else source
+        raise ScenarioError(
+            f"{origin}: avoidance.anchor_points: the anchor-point generator bends a timed "
+            f"plan, and plan_mode is {params.plan_mode}; expected plan_mode: track, or "
+            "anchor_points: false")
     rate_from = COMMAND_LINE if {"controller_frequency", "controller.tau"} & cli else source
     radius_from = COMMAND_LINE if {"robot_radius", "robot.radius"} & cli else source
     given_tau = "controller.tau" in ours

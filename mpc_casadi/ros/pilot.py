@@ -29,15 +29,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..anchor.loop import AnchorLoop
 from ..base.model import point_position, wheels_to_unicycle
 from ..control.c_step import CController
 from ..control.controller import Controller, Outcome, StepOutput
 from ..perception import laser, pipeline
 from ..perception.tracking import TrackerState
 from ..sim import adapters
-from ..sim.reference import Follower
-from ..sim.stall import Stall
+from .following import Following, take
 from .inputs import Reason, ScanCount, ScanWatch, refusal
 from .params import NodeParams, scenario_of
 
@@ -83,20 +81,6 @@ class PoseHistory:
         w = (stamp - stamps[i - 1]) / (stamps[i] - stamps[i - 1])
         turn = math.remainder(b[2] - a[2], 2 * math.pi)
         return np.array([a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * turn])
-
-
-@dataclass
-class _Plan:
-    """A plan being followed: the reference and where along it the robot is."""
-
-    frame: str
-    follower: Follower
-    anchor: AnchorLoop | None
-    stall: Stall
-    """Progress along the plan (sim/stall.py)."""
-    steps: int = 0
-    goal_index: int = 0
-    done: bool = False
 
 
 @dataclass(frozen=True)
@@ -157,7 +141,9 @@ class Pilot:
         self._odom: tuple[float, str, np.ndarray] | None = None
         self._scan: tuple[float, laser.LaserSpec, np.ndarray] | None = None
         self._people: tuple[float, str, np.ndarray, np.ndarray] | None = None
-        self._plan: _Plan | None = None
+        self._plan: Following | None = None
+        self._incoming: tuple[str, np.ndarray] | None = None
+        """A plan that arrived, taken at the next tick (from where the robot is then)."""
         self._sensed = (np.zeros((0, 5)), np.zeros(0, dtype=int), np.zeros((0, 2, 2)), None)
         self._used_scan: float | None = None
         self._kind = Reason.NONE
@@ -177,7 +163,7 @@ class Pilot:
         robot holds until a usable one comes."""
         self._refused[topic] = line
         if topic == "plan":
-            self._plan = None
+            self._plan, self._incoming = None, None
 
     @property
     def frame(self) -> str:
@@ -212,20 +198,17 @@ class Pilot:
         self._people = (stamp, frame, people, ids)
 
     def plan(self, frame: str, waypoints: np.ndarray) -> None:
-        """A new plan (M, 2) [m]: followed from its start at the next tick; none if empty;
-        refused if a number is not finite (the robot holds)."""
+        """A new plan (M, 2) [m], taken at the next tick (``following.take``: from where
+        the robot is then, or from its start in ``track`` mode); none if empty; refused if
+        a number is not finite (the robot holds)."""
         bad = refusal(np.asarray(waypoints, dtype=float).reshape(-1, 2), "plan")
         if bad:
             return self.refuse("plan", bad)
         self._refused.pop("plan", None)
         if len(waypoints) == 0:
-            self._plan = None
+            self._plan, self._incoming = None, None
             return
-        follower = adapters.follower(self.scenario, waypoints)
-        anchor = (adapters.anchor_loop(self.scenario, follower.path, 0, self.anchor_generator)
-                  if not follower.goals_mode else None)
-        stall = Stall(self.scenario.controller.stall, waypoints, follower.tolerance)
-        self._plan = _Plan(frame, follower, anchor, stall)
+        self._incoming = (frame, np.asarray(waypoints, dtype=float).reshape(-1, 2))
 
     # -- the step -----------------------------------------------------------------------
     def _stale(self, now: float) -> tuple[Reason, str]:
@@ -320,17 +303,21 @@ class Pilot:
                         ages=self._ages(now), scan_count=self.watch.counted)
         pose = self._odom[2]
         p = point_position(pose, self.ctrl.settings.epsilon)
+        if self._incoming is not None:
+            frame, waypoints = self._incoming
+            self._plan = take(self.scenario, self._plan, frame, waypoints, p,
+                              self.anchor_generator)
+            self._incoming = None
         kind, reason = self._stale(now)
-        plan = self._plan
+        plan, tau = self._plan, self.ctrl.settings.tau
         perception_ms, window, record, stuck = 0.0, None, None, False
         if kind is Reason.NONE:
             perception_ms = self._perceive(p)
-            t = plan.steps * self.ctrl.settings.tau
-            window, plan.goal_index, plan.done = plan.follower.follow(t, p, plan.goal_index)
+            window = plan.follow(tau, pose, p)
             if plan.done:
                 kind, reason = Reason.PLAN_END, "the plan's end is reached"
             else:
-                stuck = plan.stall.update(t, p)
+                stuck = plan.stalled(tau, p)
         obstacles, ids, walls, scan_stamp = self._sensed
         obstacles = obstacles.copy()
         if scan_stamp is not None and len(obstacles):  # constant velocity to the tick
