@@ -2,7 +2,9 @@
 would from docs/ros2.md: its own unicycle, its own ray-cast laser (a wall along the way)
 and the clock, publishing ``/clock``, ``odom``, ``scan`` and ``plan`` and listening to
 ``cmd_vel`` and ``~/status`` (it uses none of the package's simulator). It feeds the node
-junk: non-finite plans, deactivation, scans at range_max, NaN or zero."""
+junk (non-finite plans, deactivation, scans at range_max, NaN or zero), plans as a planner
+server sends them (replanned every second from the current pose, the same plan again),
+and a person stepping out of a doorway."""
 
 from __future__ import annotations
 
@@ -49,10 +51,61 @@ def _path(t: float, points) -> Path:
     return msg
 
 
-class Client:
-    """The robot: a unicycle stepped by tau per controller step, a 360-beam laser."""
+#: The wall along the way of the junk cases: y = WALL_Y [m], as segments (K, 2, 2).
+WALL = np.array([[[-100.0, WALL_Y], [100.0, WALL_Y]]])
 
-    def __init__(self, nodes: list, **params):
+
+def cast(origin, angles: np.ndarray, walls: np.ndarray, discs: np.ndarray) -> np.ndarray:
+    """Ranges [m] of beams at ``angles`` (B,) from ``origin`` to the nearest wall segment
+    (K, 2, 2) or disc (J, 3: x, y, radius); inf where a beam hits nothing."""
+    o, d = np.asarray(origin, float), np.stack([np.cos(angles), np.sin(angles)], -1)
+    r = np.full(len(angles), np.inf)
+    for a, b in walls:
+        e, w = b - a, a - o
+        den = d[:, 0] * e[1] - d[:, 1] * e[0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (w[0] * e[1] - w[1] * e[0]) / den
+            u = (w[0] * d[:, 1] - w[1] * d[:, 0]) / den
+        hit = (np.abs(den) > 1e-12) & (t > 0) & (u >= 0) & (u <= 1)
+        r = np.where(hit, np.minimum(r, t), r)
+    for x, y, rad in discs:
+        oc = o - (x, y)
+        bq = d @ oc
+        disc = bq * bq - (oc @ oc - rad * rad)
+        t = -bq - np.sqrt(np.maximum(disc, 0.0))
+        r = np.where((disc >= 0) & (t > 0), np.minimum(r, t), r)
+    return r
+
+
+def wall_distance(p, walls: np.ndarray) -> float:
+    """Distance of the point ``p`` to the nearest wall segment [m]."""
+    a, e = walls[:, 0], walls[:, 1] - walls[:, 0]
+    s = np.clip(np.einsum("ij,ij->i", p - a, e) / np.einsum("ij,ij->i", e, e), 0, 1)
+    return float(np.min(np.linalg.norm(a + s[:, None] * e - p, axis=1)))
+
+
+class Walker:
+    """A person, a disc the laser sees (unless not ``visible``), who starts walking at
+    ``velocity`` once the robot's ``base_link`` is within ``ahead`` [m] of them along x."""
+
+    def __init__(self, position, velocity, radius: float, ahead: float,
+                 visible: bool = True):
+        self.position, self.velocity = np.array(position, float), np.array(velocity, float)
+        self.radius, self.ahead, self.walking = radius, ahead, False
+        self.visible = visible
+
+    def step(self, base: np.ndarray) -> None:
+        self.walking = self.walking or self.position[0] - base[0] <= self.ahead
+        if self.walking:
+            self.position = self.position + TAU * self.velocity
+
+
+class Client:
+    """The robot: a unicycle stepped by tau per controller step, a 360-beam laser, walls
+    (``walls``, segments) and people (``walkers``)."""
+
+    def __init__(self, nodes: list, pose=(0.0, 0.0, 0.0), walls: np.ndarray = WALL,
+                 walkers: tuple[Walker, ...] = (), **params):
         values = {"use_sim_time": True, "controller_frequency": 1 / TAU,
                   "robot_radius": RADIUS, "robot.a_max": A_MAX, "controller.horizon": 10,
                   **params}
@@ -62,11 +115,10 @@ class Client:
         assert self.ctrl.trigger_activate() == TransitionCallbackReturn.SUCCESS
         self.node = rclpy.create_node("client")
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.clock = self.node.create_publisher(Clock, "/clock", reliable)
         self.odom = self.node.create_publisher(Odometry, "odom", reliable)
         self.scan = self.node.create_publisher(LaserScan, "scan", reliable)
-        self.plan = self.node.create_publisher(Path, "plan", latched)
+        self.plan = self.latched_plan()
         self.status: list[dict] = []
         self.commands: list[tuple[float, float, float]] = []  # (t, v, omega)
         self.node.create_subscription(String, "/mpc_casadi_controller/status",
@@ -77,7 +129,17 @@ class Client:
         for node in (self.ctrl, self.node):
             self.executor.add_node(node)
             nodes.append(node)
-        self.pose, self.t, self.clearance = np.array([0.0, 0.0, 0.0]), TAU, []
+        self.pose, self.t, self.clearance = np.array(pose, float), TAU, []
+        self.walls, self.walkers = walls, walkers
+        self.poses: list[np.ndarray] = []
+        self.gaps: list[float] = []
+        """Per step: the least distance between the robot's and a person's bodies [m]."""
+
+    def latched_plan(self):
+        """A plan publisher, transient-local as the docs say (a new one: a client that
+        restarted)."""
+        return self.node.create_publisher(Path, "plan", QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
 
     def ranges(self, kind: str) -> list[float]:
         if kind != "wall":
@@ -85,8 +147,9 @@ class Client:
                     ] * BEAMS
         x, y, th = self.pose
         a = th - math.pi + 2 * math.pi * np.arange(BEAMS) / BEAMS
-        with np.errstate(divide="ignore"):
-            r = np.where(np.sin(a) > 1e-9, (WALL_Y - y) / np.sin(a), np.inf)
+        discs = np.array([[*w.position, w.radius] for w in self.walkers
+                          if w.visible]).reshape(-1, 3)
+        r = cast((x, y), a, self.walls, discs)
         return np.where(r <= 10.0, r, np.inf).astype(np.float32).tolist()
 
     def step(self, scan: str = "wall", answer: bool = True) -> None:
@@ -115,7 +178,12 @@ class Client:
         v, w = self.commands[-1][1:] if self.commands else (0.0, 0.0)
         self.pose = self.pose + TAU * np.array([v * math.cos(th + w * TAU / 2),
                                                 v * math.sin(th + w * TAU / 2), w])
-        self.clearance.append(WALL_Y - self.pose[1] - RADIUS)
+        self.clearance.append(wall_distance(self.pose[:2], self.walls) - RADIUS)
+        self.poses.append(self.pose.copy())
+        for w in self.walkers:
+            w.step(self.pose)
+        self.gaps.append(min((float(np.linalg.norm(w.position - self.pose[:2])) - RADIUS
+                              - w.radius for w in self.walkers), default=math.inf))
         self.t = round(self.t + TAU, 9)
 
     def u(self, since: int = 0) -> np.ndarray:
@@ -242,3 +310,133 @@ def test_a_failing_step_brakes_and_the_node_stays_alive_and_shutdown_sends_zero(
     assert c.commands[-1][1:] == (0.0, 0.0)  # the exit's zero
     err = capfd.readouterr().err
     assert err.count("braking: internal error in the step (RuntimeError: a bug)") == 1, err
+
+
+# Plans as a planner server sends them, followed by progress (plan_mode's default).
+
+START = (0.3, -0.2, 0.1)
+BENT = np.array([START[:2], (3.2, 0.1), (6.5, -1.4)])
+"""A plan with a corner, turning away from the wall."""
+TOLERANCE = 0.1  # xy_goal_tolerance's default [m]
+
+
+def densify(points, spacing: float = 0.05) -> np.ndarray:
+    """A planner's dense path through ``points`` (a pose every ``spacing`` m)."""
+    out = [np.asarray(points[0], float)]
+    for a, b in zip(points[:-1], points[1:]):
+        n = max(int(math.ceil(np.linalg.norm(np.subtract(b, a)) / spacing)), 1)
+        out += [np.asarray(a) + (np.subtract(b, a)) * k / n for k in range(1, n + 1)]
+    return np.array(out)
+
+
+def along(path: np.ndarray, p) -> tuple[float, float]:
+    """(arc length of the nearest point to ``p`` on ``path`` [m], the heading of its
+    segment [rad])."""
+    a, e = path[:-1], np.diff(path, axis=0)
+    length = np.linalg.norm(e, axis=1)
+    s = np.clip(np.einsum("ij,ij->i", p - a, e) / length**2, 0, 1)
+    i = int(np.argmin(np.linalg.norm(a + s[:, None] * e - p, axis=1)))
+    return float(np.concatenate([[0], np.cumsum(length)])[i] + s[i] * length[i]), float(
+        math.atan2(e[i, 1], e[i, 0]))
+
+
+def replanned(base: np.ndarray) -> np.ndarray:
+    """Nav2's planner server's path from ``base_link`` now: by the corner until it is
+    passed, then straight to the goal."""
+    corner = float(np.linalg.norm(BENT[1] - BENT[0]))
+    via = [BENT[1]] if along(BENT, base)[0] < corner - 0.3 else []
+    return densify([base, *via, BENT[2]])
+
+
+def drive(c: Client, plans, steps: int = 300) -> int | None:
+    """Step ``c`` with ``plans(k, client)`` -> a path to publish at step k, or None; until
+    the goal is declared and the robot at rest. The step the goal was declared at."""
+    declared = None
+    for k in range(steps):
+        path = plans(k, c)
+        if path is not None:
+            c.plan.publish(_path(c.t, path))
+        c.step()
+        if declared is None and c.status[-1]["reason"] == "PLAN_END":
+            declared = k
+        if declared is not None and k > declared + 10:
+            break
+    return declared
+
+
+def _fresh(ros) -> None:
+    for node in ros:
+        node.destroy_node()
+    ros.clear()
+
+
+def _single(ros) -> tuple[int, Client]:
+    c = Client(ros, pose=START)
+    declared = drive(c, lambda k, _: densify(BENT) if k == 0 else None)
+    assert declared is not None
+    assert np.linalg.norm(c.poses[declared][:2] - BENT[-1]) <= TOLERANCE
+    _fresh(ros)
+    return declared, c
+
+
+@pytest.mark.slow
+def test_a_plan_replanned_every_second_from_the_pose_reaches_the_goal_and_declares_it(ros):
+    single, _ = _single(ros)
+    c = Client(ros, pose=START)
+    declared = drive(c, lambda k, cl: replanned(cl.pose[:2]) if k % 5 == 0 else None)
+    print(f"single plan: goal declared at {single * TAU:.1f} s; replanned every 1 s: "
+          f"{declared * TAU:.1f} s")
+    assert declared is not None and declared <= 1.25 * single
+    for pose in c.poses[declared:]:  # base_link, as Nav2's goal checker reads it
+        assert np.linalg.norm(pose[:2] - BENT[-1]) <= TOLERANCE
+    assert c.status[-1]["reason"] == "PLAN_END" and c.commands[-1][1:] == (0.0, 0.0)
+    assert min(c.clearance) > 0.3
+
+
+@pytest.mark.slow
+def test_the_same_plan_republished_mid_way_makes_no_turn_round(ros):
+    single, _ = _single(ros)
+    c = Client(ros, pose=START)
+
+    def plans(k: int, cl: Client):
+        if k == 60:  # a restarted client: a new transient-local publisher
+            cl.node.destroy_publisher(cl.plan)
+            cl.plan = cl.latched_plan()
+        return densify(BENT) if k in (0, 35, 60) else None
+    declared = drive(c, plans)
+    print(f"single plan: goal declared at {single * TAU:.1f} s; republished: "
+          f"{declared * TAU:.1f} s")
+    assert declared is not None and declared <= 1.1 * single
+    progress = np.array([along(BENT, pose[:2])[0] for pose in c.poses])
+    assert np.all(progress >= np.maximum.accumulate(progress) - 0.03)  # never back
+    for pose in c.poses[5:declared]:  # the heading never reverses against the path
+        assert abs(math.remainder(pose[2] - along(BENT, pose[:2])[1], 2 * math.pi)) < 1.0
+    assert min(v for _, v, _ in c.commands) >= -0.02
+    assert np.linalg.norm(c.poses[-1][:2] - BENT[-1]) <= TOLERANCE
+
+
+DOORWAY = np.array([[[-5.0, 0.9], [4.0, 0.9]], [[4.0, 0.9], [4.0, 3.5]],
+                    [[5.3, 0.9], [5.3, 3.5]], [[5.3, 0.9], [12.0, 0.9]]])
+"""A wall along the way with a doorway 1.3 m wide between x = 4.0 and 5.3 m."""
+
+
+def _doorway(ros, visible: bool) -> tuple[Client, Walker, int | None]:
+    person = Walker((4.5, 2.6), (0.0, -1.0), 0.25, ahead=1.5, visible=visible)
+    c = Client(ros, pose=(0.0, -0.1, 0.02), walls=DOORWAY, walkers=(person,))
+    plan = densify([(0.0, -0.1), (9.0, 0.1)])
+    return c, person, drive(c, lambda k, _: plan if k == 0 else None, steps=250)
+
+
+@pytest.mark.slow
+def test_a_person_stepping_out_of_a_doorway_ahead_is_not_touched(ros):
+    unseen, _, _ = _doorway(ros, visible=False)
+    assert min(unseen.gaps) < -0.05  # a laser that missed them would run them down
+    _fresh(ros)
+    c, person, declared = _doorway(ros, visible=True)
+    print(f"doorway: least gap to the person {min(c.gaps):.3f} m (unseen: "
+          f"{min(unseen.gaps):.3f} m), goal at "
+          f"{None if declared is None else round(declared * TAU, 1)} s")
+    assert person.walking and person.position[1] < -2.0  # they crossed the way
+    assert min(c.gaps) > 0.0  # no contact
+    assert min(c.clearance) > 0.0
+    assert declared is not None
