@@ -323,7 +323,7 @@ TOLERANCE = 0.1  # xy_goal_tolerance's default [m]
 def densify(points, spacing: float = 0.05) -> np.ndarray:
     """A planner's dense path through ``points`` (a pose every ``spacing`` m)."""
     out = [np.asarray(points[0], float)]
-    for a, b in zip(points[:-1], points[1:]):
+    for a, b in zip(points[:-1], points[1:], strict=True):
         n = max(int(math.ceil(np.linalg.norm(np.subtract(b, a)) / spacing)), 1)
         out += [np.asarray(a) + (np.subtract(b, a)) * k / n for k in range(1, n + 1)]
     return np.array(out)
