@@ -13,11 +13,14 @@ data:
    starts, and once when it clears;
 2. a scan not yet used is perceived (segmentation, lines, and our tracker or the people
    given) with the laser's pose at the scan's stamp (odometry interpolated);
-3. the plan's window at t = k tau, k the steps taken on this plan (a braking step does
-   not advance it), bent by the anchor-point generator when ``avoidance.anchor_points``;
+3. the plan's window by ``plan_mode`` (``following.py``): by progress from P's
+   projection on the plan, or at t = k tau, k the steps taken on this plan (a braking
+   step does not advance it), bent by the anchor-point generator when
+   ``avoidance.anchor_points``;
 4. the controller step; the command is the unicycle's (v, omega) of its wheel speeds.
 
-The plan's end stops the robot (braking within the acceleration limit) until a new plan.
+The plan's end stops the robot (braking within the acceleration limit) until a new plan;
+a new plan is taken at the next tick, from where the robot is then.
 """
 
 from __future__ import annotations
