@@ -8,6 +8,7 @@ modules never import each other or conftest.py.
 
 from __future__ import annotations
 
+import math
 from functools import cache
 from pathlib import Path
 
@@ -177,3 +178,27 @@ def scene(seed: int, n_points: int, n_obs: int, broken: bool, n_walls: int):
 
 scenes = st.builds(scene, st.integers(0, 2**32 - 1), st.integers(20, 300), st.integers(0, 10),
                    st.booleans(), st.sampled_from([0, 0, 1, 4]))
+
+
+def beside(angle: float, offset, lateral: float = 0.95, step_out: bool = False,
+           step: str = "python", **avoidance) -> dict:
+    """A straight reference at 0.36 m/s past a person standing ``lateral`` m from the line
+    P follows (robot 0.4 m, person 0.3 m, plain constraints); ``step_out``: the person
+    walks across it at 0.4 m/s from 14 s, as the chair draws level. Rotated by ``angle``
+    [deg], moved by ``offset``; ``avoidance``: more of that section."""
+    a = math.radians(angle)
+    rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+
+    def at(x, y):
+        return (rot @ np.array([x, y]) + offset).tolist()
+
+    person = {"position": at(6.0, lateral)}
+    if step_out:
+        person |= {"velocity": (rot @ np.array([0.0, -0.4])).tolist(), "stop_at": 0.0,
+                   "stop_for": 14.0}
+    return {"name": "beside", "duration": 50.0, "robot": {"start": [*at(0.0, 0.0), a]},
+            "controller": {"step": step},
+            "avoidance": {"anchor_points": False, "position_constraints": "plain",
+                          **avoidance},
+            "reference": {"waypoints": [at(0.0, 0.0), at(12.0, 0.0)], "speed": 0.36},
+            "obstacles": [person]}

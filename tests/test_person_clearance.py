@@ -4,11 +4,10 @@ The scenes are rotated and offset; the Python step and the C step agree."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import yaml
+from support import beside
 
 from mpc_casadi.cli import main
 from mpc_casadi.report.summary import summarize
@@ -16,30 +15,6 @@ from mpc_casadi.sim.config import scenario_from_dict
 from mpc_casadi.sim.loop import run
 
 ROTATIONS = [(0.0, (0.0, 0.0)), (23.0, (2.0, -1.0)), (-140.0, (5.0, 5.0))]
-
-
-def beside(angle: float, offset, lateral: float = 0.95, step_out: bool = False,
-           step: str = "python", **avoidance) -> dict:
-    """A straight reference at 0.36 m/s past a person standing ``lateral`` m from the line
-    P follows (robot 0.4 m, person 0.3 m); ``step_out``: the person walks across it at
-    0.4 m/s from 14 s, as the chair draws level. Rotated by ``angle``, moved by
-    ``offset``."""
-    a = math.radians(angle)
-    rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
-
-    def at(x, y):
-        return (rot @ np.array([x, y]) + offset).tolist()
-
-    person = {"position": at(6.0, lateral)}
-    if step_out:
-        person |= {"velocity": (rot @ np.array([0.0, -0.4])).tolist(), "stop_at": 0.0,
-                   "stop_for": 14.0}
-    return {"name": "beside", "duration": 50.0, "robot": {"start": [*at(0.0, 0.0), a]},
-            "controller": {"step": step},
-            "avoidance": {"anchor_points": False, "position_constraints": "plain",
-                          **avoidance},
-            "reference": {"waypoints": [at(0.0, 0.0), at(12.0, 0.0)], "speed": 0.36},
-            "obstacles": [person]}
 
 
 @pytest.mark.slow

@@ -10,6 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from support import beside
 
 from mpc_casadi.bench.problems import random_problem
 from mpc_casadi.control import proximity
@@ -26,6 +27,8 @@ from mpc_casadi.solvers.opti import OptiMpc
 
 LAW = proximity.ProximitySpeed()
 V_TOP = 0.55
+#: The law switched off: the thesis's controller.
+OFF = {"enabled": False}
 ROTATIONS = [(0.0, (0.0, 0.0)), (23.0, (2.0, -1.0)), (-140.0, (5.0, 5.0))]
 
 
@@ -146,29 +149,6 @@ def test_every_layout_keeps_the_forward_speed_row_of_each_stage_as_opti_does(sol
     assert binding >= 3
 
 
-def beside(angle: float, offset, step_out: bool = False, step: str = "python",
-           lateral: float = 0.95, **law) -> dict:
-    """A straight reference at 0.36 m/s past a person ``lateral`` m beside the line P
-    follows (robot 0.4 m, person 0.3 m, plain constraints); ``step_out``: they walk
-    across at 0.4 m/s from 14 s, as the chair draws level."""
-    rot = rotation(angle)
-
-    def at(x, y):
-        return (rot @ np.array([x, y]) + offset).tolist()
-
-    person = {"position": at(6.0, lateral)}
-    if step_out:
-        person |= {"velocity": (rot @ np.array([0.0, -0.4])).tolist(), "stop_at": 0.0,
-                   "stop_for": 14.0}
-    return {"name": "beside", "duration": 50.0,
-            "robot": {"start": [*at(0.0, 0.0), math.radians(angle)]},
-            "controller": {"step": step},
-            "avoidance": {"anchor_points": False, "position_constraints": "plain",
-                          "proximity_speed": law},
-            "reference": {"waypoints": [at(0.0, 0.0), at(12.0, 0.0)], "speed": 0.36},
-            "obstacles": [person]}
-
-
 def towards_and_gaps(result) -> tuple[np.ndarray, np.ndarray]:
     """The axle's speed towards the person over each step k -> k+1, and the gap they
     leave after a step from k (the limiter's), for the one person of the scene."""
@@ -191,7 +171,7 @@ def test_passing_someone_the_chair_slows_with_the_gap_and_keeps_out_of_reach(ang
     """With the law, the chair passes a standing person slower than v(g) towards them at
     every step, at no less clearance, and loses little time (27.8 s without)."""
     on = run(scenario_from_dict(beside(angle, offset)))
-    off = run(scenario_from_dict(beside(angle, offset, enabled=False)))
+    off = run(scenario_from_dict(beside(angle, offset, proximity_speed=OFF)))
     s_on, s_off = summarize(on), summarize(off)
     assert s_on["goal_reached"] and s_on["min_clearance"] >= s_off["min_clearance"] - 0.01
     assert s_on["time_to_goal"] <= 1.15 * s_off["time_to_goal"]
@@ -209,7 +189,7 @@ def test_someone_stepping_out_meets_a_chair_that_does_not_drive_at_them(angle, o
     never above what it is without the law (which exceeds v(g) by up to 0.12 m/s when
     the scene is turned)."""
     on = run(scenario_from_dict(beside(angle, offset, step_out=True)))
-    off = run(scenario_from_dict(beside(angle, offset, step_out=True, enabled=False)))
+    off = run(scenario_from_dict(beside(angle, offset, step_out=True, proximity_speed=OFF)))
     assert summarize(on)["contacts"] == 0 and summarize(on)["goal_reached"]
     (towards, gap), (towards_off, gap_off) = towards_and_gaps(on), towards_and_gaps(off)
     near, near_off = gap < PERSONAL_ZONE, gap_off < PERSONAL_ZONE
@@ -250,7 +230,7 @@ def test_the_limiter_keeps_the_speed_towards_someone_close_to_a_creep():
 @pytest.mark.parametrize("key, value", [("zone", 0.05), ("zone", 6.0), ("min_speed", 0.0),
                                         ("min_speed", 0.5), ("enabled", 1)])
 def test_a_law_setting_outside_its_range_is_one_line(key, value):
-    doc = beside(0.0, (0.0, 0.0), **{key: value})
+    doc = beside(0.0, (0.0, 0.0), proximity_speed={key: value})
     with pytest.raises(ScenarioError) as err:
         scenario_from_dict(doc, "p.yaml")
     message = str(err.value)
