@@ -52,3 +52,16 @@ def free_space() -> Scenario:
             "reference": {"waypoints": [[0.0, 0.5], [8.0, 0.5]], "speed": 0.3},
         }
     )
+
+
+@pytest.fixture
+def ros():
+    """A ROS context for the test (tests/test_ros_*.py); the nodes it lists are destroyed
+    with it, so nothing of one test (a latched plan, say) outlives it."""
+    rclpy = pytest.importorskip("rclpy", reason="needs the 'ros' extra: pip install -e '.[ros]'")
+    rclpy.init()
+    nodes: list = []
+    yield nodes
+    for node in nodes:
+        node.destroy_node()
+    rclpy.try_shutdown()

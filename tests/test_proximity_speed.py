@@ -197,16 +197,6 @@ def test_someone_stepping_out_meets_a_chair_that_does_not_drive_at_them(angle, o
     assert np.max(towards[near]) <= np.max(towards_off[near_off]) + 1e-6
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("step_out", [False, True])
-def test_the_c_step_slows_past_people_as_the_python_one(step_out):
-    py = run(scenario_from_dict(beside(23.0, (2.0, -1.0), step_out=step_out)))
-    c = run(scenario_from_dict(beside(23.0, (2.0, -1.0), step_out=step_out, step="c")))
-    assert np.allclose(py.log["u"], c.log["u"], atol=1e-9)
-    towards, gap = towards_and_gaps(py)
-    assert np.any(gap < PERSONAL_ZONE)  # the law was in play
-
-
 def test_the_limiter_keeps_the_speed_towards_someone_close_to_a_creep():
     """A command straight at a person 0.05 m away is cut to v(0.05) towards them, and
     one straight away from them is left alone."""

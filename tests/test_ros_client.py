@@ -190,16 +190,6 @@ class Client:
         return np.array([s["u"] for s in self.status[since:]])
 
 
-@pytest.fixture
-def ros():
-    rclpy.init()
-    nodes: list = []
-    yield nodes
-    for node in nodes:
-        node.destroy_node()
-    rclpy.try_shutdown()
-
-
 PLAN = [(0.0, 0.0), (3.0, 0.0), (8.0, 0.0)]
 
 

@@ -45,18 +45,6 @@ def overrides(scenario, **extra) -> list[Parameter]:
     return [Parameter(k, value=v) for k, v in {**values, **extra}.items()]
 
 
-@pytest.fixture
-def ros():
-    """A ROS context for the test; the nodes it lists are destroyed with it, so nothing
-    of one test (a latched plan, say) outlives it."""
-    rclpy.init()
-    nodes: list = []
-    yield nodes
-    for node in nodes:
-        node.destroy_node()
-    rclpy.try_shutdown()
-
-
 def separate_domain() -> dict:
     """The environment of processes that must not hear this one's nodes."""
     return {**os.environ, "ROS_DOMAIN_ID": str(int(os.environ["ROS_DOMAIN_ID"]) + 1)}
