@@ -58,7 +58,7 @@ def test_braking_floor_slows_by_a_share_of_the_limits_and_stops_at_zero():
 
 
 @pytest.mark.parametrize("angle, offset", ROTATIONS)
-def test_stage_gaps_and_approach_rows_turn_with_the_world(angle, offset):
+def test_stage_limits_and_approach_rows_turn_with_the_world(angle, offset):
     """The law depends on gaps and on the robot's own frame only: rotating and moving the
     whole scene changes nothing but the rows' direction."""
     rng = np.random.default_rng(7)

@@ -2,20 +2,22 @@
 regulated pure pursuit scales its speed by proximity (docs/algorithm.md, "Slower past
 people").
 
-Two places keep the law, one for the plan and one for the command:
+Driving at speed v closes on a person at c v, c the cosine between the heading and the
+line to them. Two places bound that closing speed, one for the plan and one for the
+command:
 
 * the QP's forward-speed row of each stage (problem/parameters.py,
-  :func:`~mpc_casadi.problem.parameters.linear_velocity_rows`) gets the bounds
-  :func:`speed_limits`: the axle's forward speed at most
-  ``v(g) = min_speed + (v_top - min_speed) * min(g / zone, 1)``, g the predicted gap
-  between the bodies over the stage's motion to anyone ahead or beside, and its backward
-  speed at most v(g) of anyone behind; never below what braking within the acceleration
-  (and jerk) limits reaches. Backing away from someone ahead, or driving on from someone
-  closing in from behind, stays free: the position constraints may ask for it;
+  :func:`~mpc_casadi.problem.parameters.linear_velocity_rows`) gets the bounds of
+  :func:`stage_limits`: the axle's forward speed at most v(g) / c of everyone with
+  c > 0, ``v(g) = min_speed + (v_top - min_speed) * min(g / zone, 1)`` and g the
+  predicted gap over the stage's motion, its backward speed at most v(g) / -c of
+  everyone behind; never below what braking reaches (:func:`braking_floor`). Passing
+  beside someone, backing away from someone ahead or driving on from someone closing in
+  from behind stays free: the position constraints may ask for it;
 * the command limiter (controller.py, ``Controller._limit``) keeps the axle's speed
-  *towards* each person within ``v(g)`` of the gap they will leave after a step
-  (:func:`approach_rows`), whatever chose the command: the MPC, a recovery, a fallback.
-  Moving away or sideways stays free.
+  towards each person slow enough to reach a creep by the time they meet, over a second
+  ahead (:func:`approach_rows`), whatever chose the command: the MPC, a recovery, a
+  fallback. Moving away or sideways stays free.
 
 Gaps are disc to disc: the axle centre (``epsilon`` behind P) with ``robot_radius``
 against each person's predicted disc. With no person within ``zone`` nothing changes.
