@@ -170,7 +170,11 @@ def _run(client: distributed.Client, spec_json: str, todo: Iterator[tuple[int, s
                                     f"{cluster.WORKER_TIMEOUT:g} s") from None
                 continue
             for future in finished:
-                seed, variant, metrics, notes, error = future.result()
+                try:
+                    seed, variant, metrics, notes, error = future.result(timeout=POLL)
+                except TimeoutError:  # its worker left with the result: it runs again when
+                    pending.add(future)  # a worker comes, or the check above gives up
+                    continue
                 for line in notes:
                     warn(line)
                 if error is not None:
