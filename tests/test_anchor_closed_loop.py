@@ -120,9 +120,11 @@ def test_one_avoidance_merges_into_another(thesis):
     assert s["collisions"] == 0 and s["min_clearance"] >= 0.3
     assert s["goal_reached"] and bench.final_path_error(res) < 0.1
     avoided = res.log["anchor_obstacle"]
-    both = np.flatnonzero(np.all(np.sort(avoided, axis=1)[:, -2:] == [1, 2], axis=1))
-    assert len(both) > 0  # steps where T_new avoids the second and the third
+    # The third's avoidance takes over from the second's with no step back on the path
+    # between: T_new avoids the second at that step or the one before (one step of both
+    # at once before the jerk rows turned with the heading, a hand-over since) ...
+    k = int(np.flatnonzero(np.any(avoided == 2, axis=1))[0])
+    assert np.any(avoided[k] == 1) or np.any(avoided[k - 1] == 1)
     # ... with the third's avoidance starting at the robot (GetClosestRefPoint).
-    k = both[0]
     third = int(np.flatnonzero(avoided[k] == 2)[0])
     assert np.allclose(res.log["anchor_reference_point"][k, third], res.log["p"][k])

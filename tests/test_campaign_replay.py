@@ -137,7 +137,8 @@ def test_the_report_heads_with_contacts_at_fault_and_each_class(tmp_path):
     text = (out / "REPORT.md").read_text()
     skipped = sum(spec.skipped(s) for s in spec.seeds())
     assert f"({skipped} of 6 skipped" in text
-    assert "| variant | episodes | success | contacts at fault | raw contacts |" in text
+    assert ("| variant | episodes | success | success, contacts judged by fault "
+            "| contacts at fault | raw contacts |") in text
     assert ("| variant | towards | away | sideways | stopped | contacts at fault | of them "
             "while recovering |") in text
     assert "| variant | intimate-zone share | personal-zone share | time within 0.45 m [s] |" \

@@ -120,7 +120,11 @@ def test_the_limit_is_the_closest_admissible_command(theta, ux, uy, wx, wy):
     # Brute force over a fine grid of the acceleration box: nothing admissible is closer.
     g = np.linspace(-st_.du_max, st_.du_max, 81)
     grid = u_last + np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
-    ok = grid[np.all(np.abs(grid @ a.T) <= bound, axis=1) & (grid @ heading >= -st_.v_reverse)]
+    ok = np.all(np.abs(grid @ a.T) <= bound, axis=1) & (grid @ heading >= -st_.v_reverse)
+    if CTRL.structure.jerk_constraints:  # u(k-2) = u(k-1): the jerk rows, robot frame
+        frame = np.array([heading, [-heading[1], heading[0]]])
+        ok &= np.all(np.abs((grid - u_last) @ frame.T) <= st_.ddu_max, axis=1)
+    ok = grid[ok]
     if len(ok):
         assert np.all(np.abs(u - u_last) <= st_.du_max + 1e-9)
         best = np.min(np.linalg.norm(ok - wanted, axis=1))

@@ -1,5 +1,6 @@
 """The jerk bound (``controller.jerk_limit``, docs/algorithm.md "Jerk constraints"): rows
-|u(k+i) - 2 u(k+i-1) + u(k+i-2)| <= j_max tau^2 per component in every layout, the same
+|R(theta(k+i)) (u(k+i) - 2 u(k+i-1) + u(k+i-2))| <= j_max tau^2 per component along and
+across the predicted heading in every layout, the same
 answer in each as in the Opti reference form, compiled as in-process; the command limiter
 of the Python step and of its C mirror keep it too; and in closed loop the thesis
 scenarios keep it at (about) today's times to goal."""
@@ -54,9 +55,16 @@ def low_level(n: int, m: int, solver: str, layout: str, accel: bool = True) -> F
     return FunctionMpc.of(make_problem(structure(n, m, solver, accel=accel), layout))
 
 
+def in_robot_frame(ddu: np.ndarray, theta: np.ndarray) -> np.ndarray:
+    """Second differences (K, 2) along and across the headings theta (K,) [rad]."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.column_stack([c * ddu[:, 0] + s * ddu[:, 1], c * ddu[:, 1] - s * ddu[:, 0]])
+
+
 def second_differences(data, u: np.ndarray) -> np.ndarray:
+    """What the jerk rows bound: along and across each stage's predicted heading."""
     seq = np.vstack([data.u_last2, data.u_last, u])
-    return seq[2:] - 2 * seq[1:-1] + seq[:-2]
+    return in_robot_frame(seq[2:] - 2 * seq[1:-1] + seq[:-2], data.theta)
 
 
 def jerk_problem(problem: dict):
@@ -157,7 +165,8 @@ def test_the_c_limiter_keeps_the_jerk_box_as_the_python_one_does():
     result = run(sc, adapters.build_controller(sc, notify=lambda _: None),
                  faults=[Fault("solver_failure", 4.0, 3.0)])
     u = np.vstack([np.zeros((2, 2)), result.log["u"]])
-    ddu = np.abs(u[2:] - 2 * u[1:-1] + u[:-2]).max(axis=1)
+    ddu = np.abs(in_robot_frame(u[2:] - 2 * u[1:-1] + u[:-2], result.log["pose"][:, 2])
+                 ).max(axis=1)
     braking = result.log["outcome"] == Outcome.BRAKE
     ddu_max = 1.0 * sc.controller.tau ** 2
     assert np.all(ddu <= ddu_max + 1e-12)
@@ -165,19 +174,20 @@ def test_the_c_limiter_keeps_the_jerk_box_as_the_python_one_does():
 
 
 #: Today's thesis runs, before the jerk bound (Python step, compiled DAQP): time to goal
-#: [s], smallest clearance [m] (walls for 5.3, people otherwise), peak jerk of P per
-#: component [m/s^3].
-BEFORE = {"thesis_5_3_wall": (22.2, 0.5001, 2.62), "thesis_5_5_crossing": (62.6, 0.7029, 5.00),
-          "thesis_5_6_fast_crossing": (60.8, 0.7196, 2.69),
-          "thesis_5_7_opposite": (56.8, 0.7562, 4.16), "thesis_5_7_three": (76.4, 0.7448, 4.17)}
+#: [s], smallest clearance [m] (walls for 5.3, people otherwise), peak jerk of P along or
+#: across the heading [m/s^3] (``jerk_limit: null``, the rest of today's settings).
+BEFORE = {"thesis_5_3_wall": (22.2, 0.5001, 2.62), "thesis_5_5_crossing": (62.6, 0.7029, 5.37),
+          "thesis_5_6_fast_crossing": (60.8, 0.7196, 3.54),
+          "thesis_5_7_opposite": (56.8, 0.7562, 4.49), "thesis_5_7_three": (76.4, 0.7448, 4.85)}
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(BEFORE))
 def test_the_thesis_scenarios_keep_the_jerk_bound_at_todays_times(name):
-    """Per component the jerk of P stays within j_max (what the rows bound); its Euclidean
+    """Along and across the heading the jerk of P stays within j_max (what the rows bound);
+    its Euclidean
     norm within sqrt(2) j_max. Times to goal within 10 % of today's (BEFORE), clearance
-    within 1 cm."""
+    within 2 cm (the bound's cost: 1.9 cm on 5.7 with three people, docs/algorithm.md)."""
     sc = load_scenario(SCENARIOS / f"{name}.yaml")
     assert sc.controller.jerk_limit == JERK_LIMIT
     s = summarize(run(sc, adapters.build_controller(sc, notify=lambda _: None)))
@@ -188,13 +198,13 @@ def test_the_thesis_scenarios_keep_the_jerk_bound_at_todays_times(name):
     assert s["max_jerk_p"] <= np.sqrt(2) * JERK_LIMIT * (1 + 1e-9)
     assert abs(s["time_to_goal"] - time) <= 0.1 * time
     got = s["min_wall_clearance"] if name == "thesis_5_3_wall" else s["min_clearance"]
-    assert got >= clearance - 0.01
+    assert got >= clearance - 0.02
 
 
 @pytest.mark.slow
 def test_without_the_bound_the_crossing_is_todays():
     """``jerk_limit: null`` is today's controller: the crossing's time and its peak jerk
-    of 5 m/s^3 (a_max reversed within a step), beyond the default bound."""
+    of 5.4 m/s^3 (a_max reversed within a step), beyond the default bound."""
     sc = scenario_with(SCENARIOS / "thesis_5_5_crossing.yaml", jerk_limit=None)
     sc = replace(sc, avoidance=replace(sc.avoidance, proximity_speed=replace(
         sc.avoidance.proximity_speed, enabled=False)))  # nor slower past people

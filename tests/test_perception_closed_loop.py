@@ -11,6 +11,7 @@ from support import SCENARIOS
 
 from mpc_casadi.control.constraints import ConstraintParams, assemble
 from mpc_casadi.perception import social
+from mpc_casadi.problem.step_constants import PASS_TILT
 from mpc_casadi.report.summary import summarize
 from mpc_casadi.sim.adapters import build_controller
 from mpc_casadi.sim.config import ScenarioError, scenario_from_dict
@@ -97,7 +98,11 @@ def test_social_constraints_use_algorithm_1_margins():
     assert planes.h[0, 0] @ pred[0] <= planes.l[0, 0]
     plain = assemble(replace(params, personal_space=None), pred, obstacles, np.zeros((0, 2, 2)))
     np.testing.assert_allclose(plain.dl[0], 0.3)
-    np.testing.assert_allclose(planes.l[0], plain.l[0], atol=1e-12)  # same tangent head-on
+    # the same tangent head-on, but for the plain one's turn by PASS_TILT about the centre
+    # (4 m or less away): l moves by at most 4 (1 - cos PASS_TILT)
+    np.testing.assert_allclose(planes.l[0], plain.l[0], atol=4.0 * (1 - np.cos(PASS_TILT)) + 1e-12,
+                               rtol=0)
+    assert not np.allclose(planes.l[0], plain.l[0], atol=1e-12, rtol=0)
 
 
 def test_social_laser_run_keeps_out_of_personal_space_better_than_plain(thesis):

@@ -136,19 +136,39 @@ def head_on(angle: float, step: str = "python", offset=(1.3, -0.7)) -> dict:
 def test_a_head_on_walker_is_passed_alike_whichever_way_the_world_is_turned():
     """Before: exactly along the axes the robot stood braking in the walker's path
     (clearance -0.61 m, 14 recoveries, with the scene moved), and turned by 10 degrees it
-    passed at 0.37 m. Now every turn passes with no contact, within 7 cm of each other
-    (the acceleration and jerk rows are per component, so not quite alike)."""
+    passed at 0.37 m; later, with the escapes in the robot's frame, 0.33-0.39 m, and which
+    side won an exact head-on tie came down to rounding. Now, with the jerk rows along and
+    across the heading and the tie going right (``PASS_TILT``), every turn passes on the
+    right within 5 cm of the others, and so do walkers 2 cm to either side of the line."""
     clearances = []
-    for angle in (0.0, 10.0, 45.0, 90.0, 180.0):
-        s = summarize(run(scenario_from_dict(head_on(angle))))
+    for angle, aside in ((0.0, 0.0), (10.0, 0.0), (45.0, 0.0), (90.0, 0.0), (180.0, 0.0),
+                         (10.0, 0.02), (10.0, -0.02), (200.0, 0.02)):
+        doc = head_on(angle)
+        rot = rotation(angle)
+        doc["obstacles"][0]["position"] = (rot @ np.array([12.0, aside]) + (1.3, -0.7)).tolist()
+        result = run(scenario_from_dict(doc))
+        s = summarize(result)
         assert s["goal_reached"] and s["contacts"] == 0
         clearances.append(s["min_clearance"])
-    assert min(clearances) > 0.3 and max(clearances) - min(clearances) <= 0.07
+        lateral = ((result.log["pose"][:, :2] - (1.3, -0.7)) @ rot)[:, 1]
+        if aside == 0.0:  # the tie goes right: the robot steps to its right
+            assert lateral.min() < -0.5 and lateral.max() < 0.05
+    assert min(clearances) > 0.3 and max(clearances) - min(clearances) <= 0.05
+
+
+def from_behind(angle: float, step: str = "python") -> dict:
+    """A pedestrian at 1.2 m/s walking along the reference into the robot from behind, the
+    world turned by ``angle`` and moved: the escapes run."""
+    doc = head_on(angle, step)
+    rot = rotation(angle)
+    doc["obstacles"] = [{"position": (rot @ np.array([-3.0, 0.0]) + (1.3, -0.7)).tolist(),
+                         "velocity": (rot @ np.array([1.2, 0.0])).tolist()}]
+    return doc
 
 
 @pytest.mark.slow
 def test_the_c_step_escapes_as_the_python_one():
-    py = run(scenario_from_dict(head_on(0.0)))
-    c = run(scenario_from_dict(head_on(0.0, step="c")))
+    py = run(scenario_from_dict(from_behind(20.0)))
+    c = run(scenario_from_dict(from_behind(20.0, step="c")))
     assert summarize(py)["recoveries"] >= 1  # an escape was chosen
     np.testing.assert_allclose(c.log["u"], py.log["u"], atol=1e-9)

@@ -55,8 +55,12 @@ def test_starting_inside_a_margin_the_robot_gets_out_and_reaches_the_goal(where)
         doc["obstacles"].append({"position": [0.6, 0.6] if where == "obstacle"
                                  else [-0.45, -0.45], "velocity": [0.0, 0.0]})
     s = summary(doc)
-    assert s["goal_reached"] and s["brakes"] == 0 and s["fallbacks"] == 0
-    assert s["recoveries"] >= 1 and s["recoveries"] == s["solver_failures"]
+    # behind: one fallback step. The world's acceleration box lets the robot speed up by
+    # up to sqrt(2) a_max tau along a diagonal heading, and the jerk rows, along and across
+    # it, take two steps to end that; one QP on the way out has no answer.
+    assert s["goal_reached"] and s["brakes"] == 0
+    assert s["fallbacks"] <= (1 if where == "behind" else 0)
+    assert s["recoveries"] >= 1 and s["recoveries"] + s["fallbacks"] == s["solver_failures"]
     if where == "behind":  # it starts overlapping the obstacle and drives straight out
         assert s["collisions"] <= 3
     else:
@@ -100,14 +104,20 @@ def test_a_slower_person_walking_ahead_is_overtaken(constraints):
 
 
 @pytest.mark.slow
-def test_with_position_constraints_anchor_points_never_do_worse():
-    """A person standing on the path: position constraints alone stop in front of them
-    for good (a local minimum of the tangent half-planes); with anchor points the robot
-    goes round."""
-    alone = summary(straight([{"position": [5.0, 0.0]}], False, "plain"))
-    both = summary(straight([{"position": [5.0, 0.0]}], True, "plain"))
-    assert both["collisions"] <= alone["collisions"] == 0
-    assert both["goal_reached"] and not alone["goal_reached"]
+def test_a_person_standing_on_the_path_is_passed_however_exactly_they_stand_on_it():
+    """Before: with position constraints alone the robot stopped in front of someone
+    standing exactly on the line for good (left and right tied, a local minimum of the
+    tangent half-planes), and passed them at 33.4 s when they stood 5 cm to either side.
+    Now the tie goes right (``PASS_TILT``) and all three pass alike. With anchor points it
+    goes round as well, wider and slower (about 50 s)."""
+    times = []
+    for y in (0.0, 0.05, -0.05):
+        alone = summary(straight([{"position": [5.0, y]}], False, "plain"))
+        both = summary(straight([{"position": [5.0, y]}], True, "plain"))
+        assert alone["goal_reached"] and both["goal_reached"]
+        assert alone["collisions"] == both["collisions"] == 0
+        times.append(alone["time_to_goal"])
+    assert max(times) - min(times) <= 0.5
 
 
 @pytest.mark.slow
@@ -184,13 +194,20 @@ def crossing_crowd(seed: int, scenes: int = 12) -> list[dict]:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 2])
-def test_fast_crossing_pedestrians_are_escaped_not_braked_into(seed):
+def test_fast_crossing_pedestrians_are_escaped_not_braked_into():
     """Baseline (seed 0 and 2, 12 scenes each): as a fast pedestrian closed in from the
     side the MPC had no answer, and braking left the robot in their path: 3 scenes with
-    contact (14 collision steps, clearance down to -0.65 m) and 59 brakes. Now the
-    recovery problem, checked against the least bad motion, leaves no contact and no
-    brake."""
-    for doc in crossing_crowd(seed):
-        s = summary(doc)
-        assert s["collisions"] == 0 and s["brakes"] == 0 and s["goal_reached"]
+    contact (14 collision steps, clearance down to -0.65 m) and 59 brakes. With the
+    recovery problem, checked against the least bad motion, those 24 scenes had no
+    contact and no brake, but over seeds 0-5 (72 scenes) 3 had one, people walking into
+    a robot that moved away or stood (1 brake). Now, with the jerk rows along and across
+    the heading, 2 of the 72 (1 brake): a contact in at most 3 % of the scenes, none at
+    the robot's fault, every goal reached."""
+    scenes = contacts = brakes = 0
+    for seed in range(6):
+        for doc in crossing_crowd(seed):
+            s = summary(doc)
+            assert s["goal_reached"] and s["contacts_at_fault"] == 0
+            scenes, contacts, brakes = scenes + 1, contacts + (s["collisions"] > 0), \
+                brakes + s["brakes"]
+    assert contacts <= 0.03 * scenes and brakes <= 1

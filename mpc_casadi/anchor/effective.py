@@ -35,6 +35,11 @@ STANDING_SPEED = 1e-9
 #: so that the detour passes behind them, on the side they come from; slower, they are
 #: standing (a tracker's velocity of someone standing is noise of a few cm/s).
 ACROSS_SPEED = 0.05
+#: A walker slower than ``crossing_speed`` whose velocity across the reference is at most
+#: this share of their speed (15 degrees) walks along it: faced along their own heading.
+#: One more than 15 degrees off keeps the reference's direction, whose "behind" is not on
+#: their way (a detour round them then stays clear of where they walk).
+ALONG_SHARE = 0.26
 
 
 def reference_directions(t_ref: np.ndarray, points: np.ndarray, fallback: np.ndarray
@@ -94,6 +99,15 @@ def effective_obstacles(obstacles: np.ndarray, t_ref: np.ndarray, robot: np.ndar
     # crossing slowly, more across than along: passed behind, not ahead (one walking along
     # the reference, ahead or towards the robot, is passed beside as before)
     crossing = standing & (v_across > ACROSS_SPEED) & (v_across > np.abs(v_along))
+    # walking along it, ahead or towards the robot: faced along their own heading, which
+    # the detours do not turn; the reference's direction beside them is the last detour's,
+    # and a frame taken from it turned with each detour and pushed the next one out
+    speed = np.hypot(v[:, 0], v[:, 1])
+    walking = (standing & ~crossing & (v_across <= ALONG_SHARE * speed)
+               & (speed > ACROSS_SPEED))
+    if walking.any():
+        heading = np.where(v_along[walking, None] < 0, -1.0, 1.0) * v[walking]
+        along[walking] = heading / speed[walking, None]
     obs[standing, 2:4] = -STANDING_SPEED * along[standing]
     if crossing.any():
         obs[crossing, 2:4] = STANDING_SPEED * (across[crossing] / v_across[crossing, None])

@@ -61,6 +61,13 @@ def wheel_matrix(theta, epsilon, wheel_radius, wheel_distance):
     return np.stack([np.stack([a11, a12], -1), np.stack([a21, a22], -1)], -2)
 
 
+def heading_frame(theta: float) -> np.ndarray:
+    """The rows of the robot's frame at heading theta [rad]: along it, then across (2, 2);
+    what the jerk limit is measured in (docs/algorithm.md, "Jerk constraints")."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, s], [-s, c]])
+
+
 def point_to_wheels(vpx, vpy, theta, epsilon, wheel_radius, wheel_distance):
     """(vPx, vPy) -> (omega_R, omega_L) [rad/s] (Eq. 3.51)."""
     v, omega = point_to_unicycle(vpx, vpy, theta, epsilon)

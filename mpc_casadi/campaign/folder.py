@@ -23,9 +23,10 @@ from .store import RESULTS, Store
 #: The campaign a folder was run with (and the cache folder it compiled in).
 CAMPAIGN_FILE = CAMPAIGN_JSON
 #: Rates reported, each a boolean metric (with success within ``also_time_limits``;
-#: ``collision``: raw contacts, any kind; ``collision_at_fault``: docs/metrics.md).
-RATES = ("success", "collision", "collision_at_fault", "goal_missed", "timeout", "stuck",
-         "timeout_stuck")
+#: ``collision``: raw contacts, any kind; ``collision_at_fault``,
+#: ``fault_free_success``: docs/metrics.md).
+RATES = ("success", "fault_free_success", "collision", "collision_at_fault", "goal_missed",
+         "timeout", "stuck", "timeout_stuck")
 #: Contact classes, each reported as the rate of episodes with at least one such contact.
 CONTACT_CLASSES = tuple(f"contacts_{m}" for m in ContactMotion)
 #: Contact counts of every row (docs/metrics.md, "Contacts").

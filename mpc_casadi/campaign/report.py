@@ -141,14 +141,16 @@ def _markdown(spec: CampaignSpec, rates: list[dict], pairs: list[dict],
              "Contacts at fault: the robot was moving towards a person it had tracked for "
              "1 s or more (docs/metrics.md, \"Contacts\"); raw contacts count every "
              "overlap, people walking into a robot that stands or backs away included.", "",
-             "| variant | episodes | success | contacts at fault | raw contacts | goal missed "
+             "| variant | episodes | success | success, contacts judged by fault "
+             "| contacts at fault | raw contacts | goal missed "
              "| timeout | of them stuck | " + "".join(f"{n.replace('_', ' ')} | " for n in extra)
              + "recoveries per episode | median time to goal [s] | median goal time, "
              "contacts or not [s] | median min distance [m] | errors |",
-             "|---" * (13 + len(extra)) + "|"]
+             "|---" * (14 + len(extra)) + "|"]
     for r in rates:
-        cells = [_cell(r[n]) for n in ("success", "collision_at_fault", "collision",
-                                       "goal_missed", "timeout", "timeout_stuck", *extra)]
+        cells = [_cell(r[n]) for n in ("success", "fault_free_success", "collision_at_fault",
+                                       "collision", "goal_missed", "timeout", "timeout_stuck",
+                                       *extra)]
         lines.append(f"| {r['variant']} | {r['episodes']} | " + " | ".join(cells) +
                      f" | {r['recoveries_per_episode']:.2f} | "
                      f"{_fmt(r['time_to_goal_median'])} | {_fmt(r['goal_time_median'])} | "

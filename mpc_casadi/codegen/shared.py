@@ -31,12 +31,13 @@ def shared_values() -> dict[str, tuple[object, str]]:
         "CONTACT_TOL": (collision.CONTACT_TOL, "anchor/collision.py"),
         "STANDING_SPEED": (effective.STANDING_SPEED, "anchor/effective.py"),
         "ACROSS_SPEED": (effective.ACROSS_SPEED, "anchor/effective.py"),
+        "ALONG_SHARE": (effective.ALONG_SHARE, "anchor/effective.py"),
         "PARALLEL_TOL": (anchor_point.PARALLEL_TOL, "anchor/anchor_point.py"),
     }
     for name in ("CHECK_TOL", "SLACK_ACTIVE", "ESCAPE_TOL", "YIELD_SPEED", "YIELD_CLEARANCE",
                  "REACH_TOL", "TURN_SHARES", "SPEED_SHARES", "RAMP_SHARE", "PREFER_BRAKING",
                  "SCORE_TIE", "NO_DIRECTION", "CLOSING_STEPS", "BRAKE_SHARE", "MAX_APPROACH",
-                 "LOOKAHEAD", "MIN_ROW", "TURN_PROGRESS"):
+                 "LOOKAHEAD", "MIN_ROW", "TURN_PROGRESS", "PASS_TILT"):
         values[name] = (getattr(step, name), here)
     return values
 

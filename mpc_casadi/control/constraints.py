@@ -36,7 +36,7 @@ from ..base.geometry import (
     wall_lines,
 )
 from ..perception.social import INTIMATE_ZONE, PersonalSpace, social_half_planes
-from ..problem.step_constants import REACH_TOL, YIELD_CLEARANCE, YIELD_SPEED
+from ..problem.step_constants import PASS_TILT, REACH_TOL, YIELD_CLEARANCE, YIELD_SPEED
 
 
 @dataclass(frozen=True)
@@ -84,12 +84,15 @@ def obstacle_half_planes(
 
     centres: predicted obstacle centres (N+1, 2); robot_pred: predicted P (N+1, 2);
     contact_radius: r_robot + r_obstacle + epsilon [m]; margin: slack-relaxable dl [m].
-    Returns (h, l, dl) with unit normals h pointing from the robot towards the obstacle.
+    Returns (h, l, dl) with unit normals h pointing from the robot towards the obstacle,
+    turned by ``PASS_TILT`` so that a tie between passing left and right goes right.
     """
     centres = np.asarray(centres, dtype=float)
     away = np.asarray(robot_pred, dtype=float) - centres
     # Robot exactly on the centre: any direction is as good; use the first valid one, else +x.
     n = unit_or(away, np.array([1.0, 0.0]))
+    c, s = np.cos(PASS_TILT), np.sin(PASS_TILT)  # still tangent, a little to one side
+    n = np.column_stack([c * n[:, 0] - s * n[:, 1], s * n[:, 0] + c * n[:, 1]])
     h = -n
     l = -(np.einsum("ij,ij->i", n, centres) + contact_radius)
     return h, l, np.full(len(centres), margin)

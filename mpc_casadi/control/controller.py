@@ -18,14 +18,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..base.model import point_to_wheels, predict_headings, wheel_matrix
+from ..base.model import heading_frame, point_to_wheels, predict_headings, wheel_matrix
 from ..perception.social import PersonalSpace
 from ..problem import velocity
 from ..problem.step_constants import CHECK_TOL, ESCAPE_TOL, SLACK_ACTIVE
 from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
 from . import constraints, proximity
 from .backends import MpcBackend
-from .polygon import into_wheels, project_onto_polygon
+from .polygon import into_wheels, polygon_minima, project_onto_polygon
 from .recovery import brake_inputs, clearance, escape_inputs, path_of, speed_rows_hold
 from .turning import DEFAULT_TURN, TurnParams, heading_error, is_turning, turn_window, turns
 
@@ -298,7 +298,9 @@ class Controller:
         if s.jerk_constraints:
             u = np.vstack([data.u_last2, data.u_last, r.u])
             ddu = u[2:] - 2 * u[1:-1] + u[:-2]  # the C step's order of operations
-            if np.any(np.abs(ddu) > st.ddu_max + CHECK_TOL):
+            c, sn = np.cos(data.theta), np.sin(data.theta)
+            along, across = c * ddu[:, 0] + sn * ddu[:, 1], c * ddu[:, 1] - sn * ddu[:, 0]
+            if np.any(np.abs(np.concatenate([along, across])) > st.ddu_max + CHECK_TOL):
                 return False
         return bool(np.all(r.slack >= -CHECK_TOL) and np.all(r.slack <= 1 + CHECK_TOL))
 
@@ -329,28 +331,27 @@ class Controller:
             # the plan keeps. The closest point keeps the speed and drops the turn: the
             # robot drove on through a wall (docs/reproduction.md, 5.3-c and 5.3-d).
             u = into_wheels(u, a, bound)
-        eye = np.eye(2)
         backward = -np.array([[np.cos(theta), np.sin(theta)]])
         rows = np.vstack([a, -a, backward])
         rhs = np.concatenate([np.full(2, st.omega_max), np.full(2, -st.omega_min),
                               [st.v_reverse]])
+        boxes, box_rhs = np.zeros((0, 2)), np.zeros(0)  # acceleration, jerk
         if self.structure.acceleration_constraints:  # off: the wheels alone (thesis Fig. 5.8)
-            rows = np.vstack([rows, eye, -eye])
-            rhs = np.concatenate([rhs, u_last + st.du_max, st.du_max - u_last])
-        lo, hi = np.full(2, -np.inf), np.full(2, np.inf)  # the boxes' intersection
-        if self.structure.acceleration_constraints:
-            lo, hi = u_last - st.du_max, u_last + st.du_max
-        if self.structure.jerk_constraints:
-            trend = 2 * u_last - (u_last if u_last2 is None else u_last2)
-            rows = np.vstack([rows, eye, -eye])
-            rhs = np.concatenate([rhs, trend + st.ddu_max, st.ddu_max - trend])
-            lo, hi = np.maximum(lo, trend - st.ddu_max), np.minimum(hi, trend + st.ddu_max)
+            eye = np.eye(2)
+            boxes = np.vstack([eye, -eye])
+            box_rhs = np.concatenate([u_last + st.du_max, st.du_max - u_last])
+        if self.structure.jerk_constraints:  # in the robot's frame, as the QP's rows
+            frame = heading_frame(theta)
+            last = 2 * u_last - (u_last if u_last2 is None else u_last2)
+            trend = frame[:, 0] * last[0] + frame[:, 1] * last[1]  # the C's sums, no FMA
+            boxes = np.vstack([boxes, frame, -frame])
+            box_rhs = np.concatenate([box_rhs, trend + st.ddu_max, st.ddu_max - trend])
+        rows, rhs = np.vstack([rows, boxes]), np.concatenate([rhs, box_rhs])
         closest = None
         if approach is not None and len(approach[0]):
             near, allowed = approach
-            if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
-                # the least speed towards each person that the boxes allow
-                reach = np.sum(np.where(near > 0, near * lo, near * hi), axis=1)
+            reach = polygon_minima(near, boxes, box_rhs) if len(boxes) else None
+            if reach is not None:  # the least speed towards each person the boxes allow
                 allowed = np.maximum(allowed, reach + CHECK_TOL)
             closest = project_onto_polygon(u, np.vstack([rows, near]),
                                            np.concatenate([rhs, allowed]))
@@ -358,7 +359,7 @@ class Controller:
             closest = project_onto_polygon(u, rows, rhs)
         if closest is not None:
             return closest, False
-        excess = float(backward[0] @ u) - st.v_reverse
+        excess = float(backward[0, 0] * u[0] + backward[0, 1] * u[1]) - st.v_reverse
         if excess > 0:  # reverse no faster than allowed; scaling below keeps it so
             u = u - excess * backward[0]
         return into_wheels(u, a, bound), True

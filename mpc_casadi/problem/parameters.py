@@ -84,6 +84,19 @@ def second_difference(P: dict, u, i: int):
     return u[i] - 2 * prev + before
 
 
+def heading_frame_symbolic(theta):
+    """:func:`~mpc_casadi.base.model.heading_frame` as a CasADi expression."""
+    c, s = ca.cos(theta), ca.sin(theta)
+    return ca.vertcat(ca.horzcat(c, s), ca.horzcat(-s, c))
+
+
+def jerk_rows(P: dict, u, i: int):
+    """The second difference of u at stage i (:func:`second_difference`) along and across
+    the heading theta(k+i) predicted there: what the jerk rows bound, the same whichever
+    way the world is turned (docs/algorithm.md, "Jerk constraints")."""
+    return ca.mtimes(heading_frame_symbolic(P["theta"][i]), second_difference(P, u, i))
+
+
 def wheel_matrix_symbolic(theta, epsilon, wheel_radius, wheel_distance):
     """A_i of Eq. 3.55 as a CasADi expression (the entries of the NumPy one)."""
     (a11, a12), (a21, a22) = wheel_matrix_entries(ca.cos(theta), ca.sin(theta), epsilon,

@@ -25,6 +25,12 @@ ESCAPE_TOL = 0.05
 
 #: Obstacles slower than this are standing: their margin may yield [m/s].
 YIELD_SPEED = 0.2
+#: How far a moving person's tangent half-plane is turned about their centre, from facing
+#: P straight on [rad]: the tangent point moves 1 cm along a 1 m contact circle, so that a
+#: person met exactly head-on is passed on the robot's right (keep right, as the escapes'
+#: ties go) whichever way the world is turned; untilted, which side won came down to
+#: rounding, and so did the clearance (docs/algorithm.md, "Passing side").
+PASS_TILT = 0.01
 #: Where the reference passes this close beyond a contact line, the margin is gone [m].
 YIELD_CLEARANCE = 0.1
 #: How far inside a moved contact line the braking path stays [m]: above the solvers'

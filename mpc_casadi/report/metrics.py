@@ -175,16 +175,20 @@ def _rms(x: np.ndarray) -> float | None:
     return float(np.sqrt(np.mean(x**2))) if x.size else None
 
 
-def jerk_metrics(u: np.ndarray, wheels: np.ndarray, tau: float, wheel_radius: float) -> dict:
+def jerk_metrics(u: np.ndarray, wheels: np.ndarray, headings: np.ndarray, tau: float,
+                 wheel_radius: float) -> dict:
     """Peak and RMS jerk of P (Euclidean norm) and of the axle's speed [m/s^3], from the
-    commanded velocity of P ``u`` (steps, 2) and the wheel speeds (steps, 2)
-    (docs/metrics.md, "Smoothness and motion"); also the largest component of P's jerk,
-    ``max_jerk``, the quantity ``controller.jerk_limit`` bounds."""
+    commanded velocity of P ``u`` (steps, 2), the wheel speeds (steps, 2) and the headings
+    the commands were given at (steps,) [rad] (docs/metrics.md, "Smoothness and motion");
+    also the largest component of P's jerk along or across the heading, ``max_jerk``, the
+    quantity ``controller.jerk_limit`` bounds."""
     _, jerk_p = _derivatives(u, tau)
+    c, s = np.cos(headings), np.sin(headings)
+    along, across = c * jerk_p[:, 0] + s * jerk_p[:, 1], c * jerk_p[:, 1] - s * jerk_p[:, 0]
     v = wheel_radius * (wheels[:, 0] + wheels[:, 1]) / 2.0
     _, jerk_v = _derivatives(v[:, None], tau)
     norm = np.linalg.norm(jerk_p, axis=1)
-    return {"max_jerk": _none_if_empty(np.abs(jerk_p).max(axis=1), np.max),
+    return {"max_jerk": _none_if_empty(np.maximum(np.abs(along), np.abs(across)), np.max),
             "max_jerk_p": _none_if_empty(norm, np.max), "rms_jerk_p": _rms(norm),
             "max_jerk_axle": _none_if_empty(np.abs(jerk_v[:, 0]), np.max),
             "rms_jerk_axle": _rms(jerk_v[:, 0])}
@@ -230,7 +234,8 @@ def episode_metrics(result: RunResult, time_limit: float | None = None) -> dict:
     wheels = log["wheels"][:k] if k else np.zeros((0, 2))
     v = rob.wheel_radius * (wheels[:, 0] + wheels[:, 1]) / 2.0  # the axle's speed
     acc_v, _ = _derivatives(v[:, None], tau)
-    jerk = jerk_metrics(u, wheels, tau, rob.wheel_radius)
+    headings = log["pose"][:k, 2] if k else np.zeros(0)
+    jerk = jerk_metrics(u, wheels, headings, tau, rob.wheel_radius)
     outcome = log["outcome"][:k] if k else np.zeros(0, dtype=int)
 
     def count(code: Outcome) -> int:
@@ -242,6 +247,7 @@ def episode_metrics(result: RunResult, time_limit: float | None = None) -> dict:
     def share(mask: np.ndarray) -> float | None:
         return float(np.mean(mask)) if mask.size else None
 
+    counts = contact_counts(found)
     return {
         "steps": k,
         "time_limit": limit,
@@ -273,6 +279,9 @@ def episode_metrics(result: RunResult, time_limit: float | None = None) -> dict:
         "recoveries": count(Outcome.RECOVERY),
         "blind_steps": count(Outcome.BLIND),
         **_first_contact(found),
-        **contact_counts(found),
+        **counts,
+        # the mission's reading: a contact counts against the robot only at its fault
+        "fault_free_success": bool(reached is not None and reached <= limit + _TIME_EPS
+                                   and not counts["collision_at_fault"]),
     }
 

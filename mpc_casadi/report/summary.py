@@ -12,8 +12,9 @@ to centre, at the control steps):
 * ``max_wheel_speed_ratio``: max |commanded wheel speed| / its bound.
 * ``max_acceleration``: max over steps of max_i |u_i(k) - u_i(k-1)| / tau, u the commanded
   velocity of P (the quantity the acceleration constraints bound), u(-1) = 0.
-* ``max_jerk``: max over steps of max_i |u_i(k) - 2 u_i(k-1) + u_i(k-2)| / tau^2 (the
-  quantity ``jerk_limit``, ``controller.jerk_limit`` or None when off, bounds), u(-2) = 0;
+* ``max_jerk``: max over steps of the larger component, along or across the heading
+  theta(k), of (u(k) - 2 u(k-1) + u(k-2)) / tau^2 (the quantity ``jerk_limit``,
+  ``controller.jerk_limit`` or None when off, bounds), u(-2) = 0;
   ``max_jerk_p``, ``rms_jerk_p``: peak and RMS of the same second difference's Euclidean
   norm, ``max_jerk_axle``, ``rms_jerk_axle``: of the axle's speed (docs/metrics.md).
 * ``tracking_rmse``: RMS of |P - xi_ref(t)| against the original timed reference
@@ -176,7 +177,8 @@ def summarize(result: RunResult) -> dict:
         if steps else None,
         "max_acceleration": stat(np.max, du.max(axis=1) / sc.controller.tau) if steps else None,
         "acceleration_limit": sc.robot.a_max,
-        **(jerk_metrics(u, log["wheels"], sc.controller.tau, sc.robot.wheel_radius) if steps
+        **(jerk_metrics(u, log["wheels"], log["pose"][:, 2], sc.controller.tau,
+                        sc.robot.wheel_radius) if steps
            else dict.fromkeys(("max_jerk", "max_jerk_p", "rms_jerk_p", "max_jerk_axle",
                                "rms_jerk_axle"))),
         "jerk_limit": sc.controller.jerk_limit if sc.controller.acceleration_constraints

@@ -21,7 +21,12 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..problem.parameters import linear_velocity_rows, parameter_size, unpack_symbolic
+from ..problem.parameters import (
+    heading_frame_symbolic,
+    linear_velocity_rows,
+    parameter_size,
+    unpack_symbolic,
+)
 from ..problem.structure import MpcStructure
 from . import registry
 
@@ -88,7 +93,10 @@ class CondensedProblem:
             first = ca.vertcat(-2 * P["u_last"] + P["u_last2"], P["u_last"])
             offset = ca.mtimes(self._second, c_u) + ca.vertcat(first[:min(4, 2 * n)],
                                                                ca.DM.zeros(max(0, 2 * n - 4)))
-            rows.append(ca.horzcat(self._J, ca.DM(2 * n, m)))
+            # along and across each stage's predicted heading (parameters.jerk_rows)
+            frame = ca.diagcat(*[heading_frame_symbolic(P["theta"][i]) for i in range(n)])
+            rows.append(ca.horzcat(ca.mtimes(frame, self._J), ca.MX(2 * n, m)))
+            offset = ca.mtimes(frame, offset)
             lba.append(-P["ddu_max"] - offset)
             uba.append(P["ddu_max"] - offset)
         if m:

@@ -16,10 +16,10 @@ import numpy as np
 
 from ..problem import velocity
 from ..problem.parameters import (
+    jerk_rows,
     linear_velocity_rows,
     pack_parameters,
     parameter_size,
-    second_difference,
     u_ref_symbolic,
     unpack_symbolic,
 )
@@ -90,7 +90,7 @@ class OptiMpc:
                 prev = P["u_last"] if i == 0 else U[:, i - 1]
                 opti.subject_to(opti.bounded(-P["du_max"], U[:, i] - prev, P["du_max"]))
             if structure.jerk_constraints:
-                jerk = second_difference(P, [U[:, j] for j in range(i + 1)], i)
+                jerk = jerk_rows(P, [U[:, j] for j in range(i + 1)], i)
                 opti.subject_to(opti.bounded(-P["ddu_max"], jerk, P["ddu_max"]))
         for j in range(m):
             for i in range(1, n + 1):  # xi(k) is fixed: constraining it only adds infeasibility

@@ -23,9 +23,9 @@ from __future__ import annotations
 import casadi as ca
 
 from ..problem.parameters import (
+    jerk_rows,
     linear_velocity_rows,
     parameter_size,
-    second_difference,
     u_ref_symbolic,
     unpack_symbolic,
 )
@@ -107,7 +107,7 @@ class PositionsProblem:
             family([u[i] - (P["u_last"] if i == 0 else u[i - 1]) for i in range(n)],
                    ca.repmat(-P["du_max"], 2, 1), ca.repmat(P["du_max"], 2, 1))
         if structure.jerk_constraints:
-            family([second_difference(P, u, i) for i in range(n)],
+            family([jerk_rows(P, u, i) for i in range(n)],
                    ca.repmat(-P["ddu_max"], 2, 1), ca.repmat(P["ddu_max"], 2, 1))
         for j in range(m):
             family([ca.dot(P["h"][j][i], xi[i]) - P["dl"][j][i] * s[j] for i in range(1, n + 1)],

@@ -36,6 +36,7 @@ import casadi as ca
 import numpy as np
 
 from ..problem.parameters import (
+    heading_frame_symbolic,
     linear_velocity_rows,
     parameter_size,
     u_ref_symbolic,
@@ -150,8 +151,8 @@ class StagewiseProblem:
         if k < n and s.acceleration_constraints:
             b.con(u - last, ca.repmat(-P["du_max"], 2, 1), ca.repmat(P["du_max"], 2, 1))
         if k < n and s.jerk_constraints:
-            b.con(u - 2 * last + last2, ca.repmat(-P["ddu_max"], 2, 1),
-                  ca.repmat(P["ddu_max"], 2, 1))
+            b.con(ca.mtimes(heading_frame_symbolic(P["theta"][k]), u - 2 * last + last2),
+                  ca.repmat(-P["ddu_max"], 2, 1), ca.repmat(P["ddu_max"], 2, 1))
         if k >= 1:
             for j in range(m):
                 b.con(ca.dot(P["h"][j][k], xi) - P["dl"][j][k] * slack[j], -_INF,

@@ -149,10 +149,17 @@ static void effective_obstacles(const anchor_params *p, const double *t_ref, int
     double cx = o[2] - v_along * ax, cy = o[3] - v_along * ay;
     double v_across = hypot(cx, cy);
     if (v_across < p->crossing_speed && v_along > -p->crossing_speed) {
-      if (v_across > ACROSS_SPEED && v_across > fabs(v_along)) /* slowly: passed behind */
+      const double speed = hypot(o[2], o[3]);
+      if (v_across > ACROSS_SPEED && v_across > fabs(v_along)) { /* slowly: passed behind */
         o[2] = STANDING_SPEED * (cx / v_across), o[3] = STANDING_SPEED * (cy / v_across);
-      else
+      } else {
+        /* walking along, within 15 degrees: faced along their own heading */
+        if (speed > ACROSS_SPEED && v_across <= ALONG_SHARE * speed) {
+          const double sign = v_along < 0 ? -1.0 : 1.0;
+          ax = sign * o[2] / speed, ay = sign * o[3] / speed;
+        }
         o[2] = -STANDING_SPEED * ax, o[3] = -STANDING_SPEED * ay;
+      }
     }
     /* leave_to_mpc: a standing obstacle holding the goal in its disc is the MPC's */
     double speed = hypot(o[2], o[3]);

@@ -241,8 +241,10 @@ static void assemble(const mpc_settings* s, const double pred[N + 1][2], const m
       const double contact = s->robot_radius + o[4] + s->epsilon, x_axis[2] = {1.0, 0.0};
       for (int i = 0; i <= N; i++) {
         const double t = i * s->tau, c[2] = {o[0] + t * o[2], o[1] + t * o[3]};
-        double n[2];
-        unit_or(pred[i][0] - c[0], pred[i][1] - c[1], x_axis, n);
+        double m[2];
+        unit_or(pred[i][0] - c[0], pred[i][1] - c[1], x_axis, m);
+        const double ct = cos(PASS_TILT), st = sin(PASS_TILT);
+        const double n[2] = {ct * m[0] - st * m[1], st * m[0] + ct * m[1]};
         out->h[k][i][0] = -n[0];
         out->h[k][i][1] = -n[1];
         out->l[k][i] = -(n[0] * c[0] + n[1] * c[1] + contact);
@@ -537,13 +539,40 @@ static int project(const double* point, int n, double rows[][2], double* rhs, do
   return found;
 }
 
+/* polygon.py: polygon_minima, for one direction; 0 when the polygon is empty (rows and
+ * rhs are normalised in place, as project does). */
+static int polygon_min(const double* dir, int n, double rows[][2], double* rhs, double* out) {
+  const double tol = 1e-12;
+  double bound[MAX_ROWS];
+  int found = 0;
+  for (int i = 0; i < n; i++) {
+    const double scale = sqrt(rows[i][0] * rows[i][0] + rows[i][1] * rows[i][1]);
+    rows[i][0] /= scale;
+    rows[i][1] /= scale;
+    rhs[i] /= scale;
+    bound[i] = rhs[i] + tol * (1 + fabs(rhs[i]));
+  }
+  for (int i = 0; i < n; i++)
+    for (int j = i + 1; j < n; j++) {
+      const double a = rows[i][0], b = rows[i][1], c = rows[j][0], d = rows[j][1];
+      const double det = a * d - b * c;
+      if (!(fabs(det) > 1e-12)) continue;
+      const double v[2] = {(rhs[i] * d - b * rhs[j]) / det, (a * rhs[j] - rhs[i] * c) / det};
+      int ok = 1;
+      for (int r = 0; r < n && ok; r++) ok = v[0] * rows[r][0] + v[1] * rows[r][1] <= bound[r];
+      if (!ok) continue;
+      const double value = dir[0] * v[0] + dir[1] * v[1];
+      if (!found || value < *out) { *out = value; found = 1; }
+    }
+  return found;
+}
+
 /* controller.py: Controller._limit; returns whether no command met every limit.
  * n_near rows near/allowed: the proximity law's (approach_rows). */
 static int limit(const double* u_in, const double* u_last, const double* u_last2, double theta,
                  const mpc_settings* s, int n_near, const double near[][2],
                  const double* allowed, double* out) {
   double u[2], a[2][2], rows[MAX_ROWS][2], rhs[MAX_ROWS];
-  double lo[2] = {-INFINITY, -INFINITY}, hi[2] = {INFINITY, INFINITY};
   for (int d = 0; d < 2; d++) u[d] = isfinite(u_in[d]) ? u_in[d] : u_last[d];
   wheel_matrix(theta, s, a);
   const double back[2] = {-cos(theta), -sin(theta)};
@@ -551,33 +580,35 @@ static int limit(const double* u_in, const double* u_last, const double* u_last2
   for (int r = 0; r < 2; r++, n++) { rows[n][0] = a[r][0]; rows[n][1] = a[r][1]; rhs[n] = s->omega_max; }
   for (int r = 0; r < 2; r++, n++) { rows[n][0] = -a[r][0]; rows[n][1] = -a[r][1]; rhs[n] = -s->omega_min; }
   rows[n][0] = back[0]; rows[n][1] = back[1]; rhs[n++] = s->v_reverse;
+  const int boxes = n; /* the acceleration and jerk rows follow */
   if (s->acceleration_limit) {
     for (int d = 0; d < 2; d++, n++) { rows[n][0] = d == 0; rows[n][1] = d == 1; rhs[n] = u_last[d] + s->du_max; }
     for (int d = 0; d < 2; d++, n++) { rows[n][0] = -(d == 0); rows[n][1] = -(d == 1); rhs[n] = s->du_max - u_last[d]; }
-    for (int d = 0; d < 2; d++) { lo[d] = u_last[d] - s->du_max; hi[d] = u_last[d] + s->du_max; }
   }
-  if (s->jerk_limit) {
-    double trend[2];
-    for (int d = 0; d < 2; d++) trend[d] = 2 * u_last[d] - u_last2[d];
-    for (int d = 0; d < 2; d++, n++) { rows[n][0] = d == 0; rows[n][1] = d == 1; rhs[n] = trend[d] + s->ddu_max; }
-    for (int d = 0; d < 2; d++, n++) { rows[n][0] = -(d == 0); rows[n][1] = -(d == 1); rhs[n] = s->ddu_max - trend[d]; }
-    for (int d = 0; d < 2; d++) {
-      lo[d] = fmax(lo[d], trend[d] - s->ddu_max);
-      hi[d] = fmin(hi[d], trend[d] + s->ddu_max);
+  if (s->jerk_limit) { /* in the robot's frame, as the QP's rows */
+    const double c = cos(theta), sn = sin(theta), frame[2][2] = {{c, sn}, {-sn, c}};
+    double last[2];
+    for (int d = 0; d < 2; d++) last[d] = 2 * u_last[d] - u_last2[d];
+    for (int r = 0; r < 2; r++, n++) {
+      const double trend = frame[r][0] * last[0] + frame[r][1] * last[1];
+      rows[n][0] = frame[r][0]; rows[n][1] = frame[r][1]; rhs[n] = trend + s->ddu_max;
+    }
+    for (int r = 0; r < 2; r++, n++) {
+      const double trend = frame[r][0] * last[0] + frame[r][1] * last[1];
+      rows[n][0] = -frame[r][0]; rows[n][1] = -frame[r][1]; rhs[n] = s->ddu_max - trend;
     }
   }
   if (n_near > 0) {
     double all_rows[MAX_ROWS][2], all_rhs[MAX_ROWS];
-    const int boxed = isfinite(lo[0]) && isfinite(lo[1]) && isfinite(hi[0]) && isfinite(hi[1]);
     memcpy(all_rows, rows, sizeof(double) * 2 * n);
     memcpy(all_rhs, rhs, sizeof(double) * n);
     for (int k = 0; k < n_near; k++) {
-      double bound = allowed[k];
-      if (boxed) { /* the least speed towards the person that the boxes allow */
-        double reach = 0;
-        for (int d = 0; d < 2; d++) reach += near[k][d] > 0 ? near[k][d] * lo[d] : near[k][d] * hi[d];
+      double bound = allowed[k], box_rows[MAX_ROWS][2], box_rhs[MAX_ROWS], reach;
+      memcpy(box_rows, rows[boxes], sizeof(double) * 2 * (n - boxes));
+      memcpy(box_rhs, rhs + boxes, sizeof(double) * (n - boxes));
+      /* the least speed towards the person that the boxes allow */
+      if (n > boxes && polygon_min(near[k], n - boxes, box_rows, box_rhs, &reach))
         bound = fmax(bound, reach + CHECK_TOL);
-      }
       all_rows[n + k][0] = near[k][0];
       all_rows[n + k][1] = near[k][1];
       all_rhs[n + k] = bound;
@@ -652,12 +683,18 @@ static int accepted(const result_t* r, const double* theta, const double* u_last
   (void)u_last;
 #endif
 #if MPC_CTRL_JERK
-  for (int i = 0; i < N; i++)
+  for (int i = 0; i < N; i++) { /* along and across the stage's heading */
+    double ddu[2];
     for (int d = 0; d < 2; d++) {
       const double prev = i ? r->u[i - 1][d] : u_last[d];
       const double before = i > 1 ? r->u[i - 2][d] : (i ? u_last[d] : u_last2[d]);
-      if (!(fabs(r->u[i][d] - 2 * prev + before) <= s->ddu_max + CHECK_TOL)) return 0;
+      ddu[d] = r->u[i][d] - 2 * prev + before;
     }
+    const double c = cos(theta[i]), sn = sin(theta[i]);
+    const double along = c * ddu[0] + sn * ddu[1], across = c * ddu[1] - sn * ddu[0];
+    if (!(fabs(along) <= s->ddu_max + CHECK_TOL && fabs(across) <= s->ddu_max + CHECK_TOL))
+      return 0;
+  }
 #else
   (void)u_last2;
 #endif
