@@ -135,7 +135,8 @@ class Twin:
                 and (py_next.failures, py_next.turning, py_next.turn_blocked)
                 == (c_next.failures, c_next.turning, c_next.turn_blocked)
                 and np.array_equal(py.planes.source, c.planes.source)
-                and np.allclose(py.planes.l, c.planes.l, rtol=0, atol=1e-9))
+                and np.allclose(py.planes.l, c.planes.l, rtol=0, atol=1e-9)
+                and np.allclose(py.planes.dl, c.planes.dl, rtol=0, atol=1e-9))
         if not same:
             self.differences.append((self.steps, py.outcome, c.outcome, py.u, c.u))
         return py, py_next

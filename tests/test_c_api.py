@@ -21,7 +21,7 @@ def test_the_readme_robot_program_compiles_runs_and_keeps_the_limits(tmp_path):
     build(gen)
     readme = (gen.folder / "README.md").read_text()
     program = re.search(r"```c\n(.*?)```", readme, re.S).group(1)
-    assert 25 <= len(program.splitlines()) <= 40  # a short program
+    assert 25 <= len(program.splitlines()) <= 45  # a short program, a quarter settings
     (gen.folder / "robot.c").write_text(program)
     command = re.search(r"\(`(cc -O2 -ffp-contract=off robot\.c[^`]*)`\)",
                         readme.replace("\n", " ")).group(1)

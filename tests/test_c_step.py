@@ -76,14 +76,14 @@ def test_the_twin_runs_reach_every_outcome():
 
 
 def test_a_controller_the_c_step_does_not_cover_runs_in_python_with_one_line():
-    sc = scenario_from_dict({"name": "social", "duration": 1.0,
-                             "avoidance": {"position_constraints": "social"},
+    sc = scenario_from_dict({"name": "no_velocity", "duration": 1.0,
+                             "controller": {"velocity_constraints": "none"},
                              "reference": {"waypoints": [[0, 0], [1, 0]], "speed": 0.3}})
     python = adapters.build_controller(sc, notify=lambda _: None)
     lines = []
     assert c_step_or_python(python, lines.append) is python
-    assert lines == ["C step unavailable: the C step has plain half-planes only, not social "
-                     "ones; running the Python step"]
+    assert lines == ["C step unavailable: the C step checks linear velocity constraints "
+                     "only, not 'none'; running the Python step"]
 
 
 def test_a_copy_of_a_c_controller_shares_its_qp_and_steps_alike():

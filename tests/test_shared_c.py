@@ -21,6 +21,7 @@ from mpc_casadi.codegen.layout import layout_mismatch
 from mpc_casadi.control import c_step, constraints, proximity, recovery, turning
 from mpc_casadi.control import controller as py_controller
 from mpc_casadi.control.c_step import CController, CStepUnavailable, c_step_or_python
+from mpc_casadi.perception import social
 from mpc_casadi.problem import step_constants
 from mpc_casadi.sim import adapters
 from mpc_casadi.sim.config import scenario_from_dict
@@ -201,5 +202,8 @@ def test_the_generated_readme_gives_the_python_defaults(compiled):
     for name, value in (("turn_start", turn.start), ("turn_stop", turn.stop),
                         ("turn_rate", turn.rate), ("turn_lookahead", turn.lookahead),
                         ("proximity_zone", law.zone), ("proximity_min_speed", law.min_speed),
-                        ("person_clearance", constraints.PERSON_CLEARANCE)):
+                        ("person_clearance", constraints.PERSON_CLEARANCE),
+                        ("predict_obstacles", 1), ("social", 0),
+                        ("social_d_h0", social.PersonalSpace().d_h0),
+                        ("social_d_left", social.PersonalSpace().sides()[1])):
         assert f".{name} = {value!r}" in text, name

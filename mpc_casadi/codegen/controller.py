@@ -20,7 +20,7 @@ from dataclasses import fields
 from functools import cache
 from pathlib import Path
 
-from ..perception.social import CREEP_SPEED, INTIMATE_ZONE, PERSONAL_ZONE
+from ..perception.social import CREEP_SPEED, INTIMATE_ZONE, PERSONAL_ZONE, PersonalSpace
 from ..problem import step_constants as step
 from ..problem.parameters import parameter_layout, parameter_size
 from ..problem.structure import MpcSettings, MpcStructure
@@ -98,12 +98,23 @@ def readme(structure: MpcStructure, sources: tuple[str, ...], link: str) -> str:
                     turn_start=step.TURN_START, turn_stop=step.TURN_STOP,
                     turn_rate=step.TURN_RATE, turn_lookahead=step.TURN_LOOKAHEAD,
                     person_clearance=INTIMATE_ZONE, proximity=1, proximity_zone=PERSONAL_ZONE,
-                    proximity_min_speed=CREEP_SPEED)
+                    proximity_min_speed=CREEP_SPEED, predict_obstacles=1,
+                    **social_settings(None))
     items = [f".{k} = {v!r}" for k, v in defaults.items()]
     init = ",\n".join("      " + ", ".join(items[i:i + 4]) for i in range(0, len(items), 4))
     init = "\n" + init + "\n  "
     return render("README_controller.md.in", MAX_OBSTACLES=MAX_OBSTACLES, MAX_WALLS=MAX_WALLS,
                   SOURCES=" ".join(sources), LINK=link, SETTINGS_INIT=init) + "\n"
+
+
+def social_settings(personal_space: PersonalSpace | None) -> dict[str, float | int]:
+    """The ``mpc_settings`` fields of socially-compliant half-planes (``social`` 0 with
+    None, the personal space's defaults given all the same)."""
+    ps = PersonalSpace() if personal_space is None else personal_space
+    right, left = ps.sides()
+    return {"social": int(personal_space is not None), "social_l_r": ps.l_r,
+            "social_d_h0": ps.d_h0, "social_d_h_per_speed": ps.d_h_per_speed,
+            "social_d_r": ps.d_r, "social_d_right": right, "social_d_left": left}
 
 
 _D, _I = ctypes.c_double, ctypes.c_int
@@ -113,7 +124,9 @@ STEP_SETTINGS = (("robot_radius", _D), ("safety_distance", _D), ("fallback_steps
                  ("acceleration_limit", _I), ("jerk_limit", _I), ("turn", _I), ("turn_start", _D),
                  ("turn_stop", _D), ("turn_rate", _D), ("turn_lookahead", _D),
                  ("person_clearance", _D), ("proximity", _I), ("proximity_zone", _D),
-                 ("proximity_min_speed", _D))
+                 ("proximity_min_speed", _D), ("predict_obstacles", _I), ("social", _I),
+                 ("social_l_r", _D), ("social_d_h0", _D), ("social_d_h_per_speed", _D),
+                 ("social_d_r", _D), ("social_d_right", _D), ("social_d_left", _D))
 
 
 @cache

@@ -5,9 +5,11 @@
 1e-9 and every outcome equal): each step it hands the pose, P, the reference window, the
 obstacles, the walls and the :class:`~.controller.ControllerState` to
 ``mpc_controller_step_state`` of the compiled library (``codegen/controller.py``), which
-runs the whole step, QP included, in C. The state stays a Python value; only the QP's
-hot start lives in the library, as with the compiled backend. :func:`c_step_or_python`
-gives the C step when it covers the controller, else the Python one and one line why.
+runs the whole step, QP included, in C; :meth:`CController.brake` is
+``mpc_controller_brake_state``, braking in C without the QP. The state stays a Python
+value; only the QP's hot start lives in the library, as with the compiled backend.
+:func:`c_step_or_python` gives the C step when it covers the controller, else the Python
+one and one line why.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from ..codegen.controller import (
     MAX_WALLS,
     QP_FAULTS,
     ctypes_structs,
+    social_settings,
     struct_map,
     unsupported,
 )
@@ -88,6 +91,8 @@ class CController:
         check_layout(backend, ctypes_structs(n, m))
         self._step = backend.symbol("mpc_controller_step_state")
         self._step.restype = ctypes.c_int
+        self._brake = backend.symbol("mpc_controller_brake_state")
+        self._brake.restype = ctypes.c_int
         self._slot = _Slot(backend)
         self._settings = settings_t()
         self._in, self._state, self._next, self._out = inputs_t(), state_t(), state_t(), outputs_t()
@@ -113,11 +118,8 @@ class CController:
         reason = unsupported(backend.structure)
         if reason is not None:
             return reason
-        if python.planes.personal_space is not None:
-            return "the C step has plain half-planes only, not social ones"
-        if not python.planes.predict_obstacles:
-            return "the C step predicts obstacles at constant velocity only, not held"
-        if backend.symbol("mpc_controller_step_state") is None:
+        if (backend.symbol("mpc_controller_step_state") is None
+                or backend.symbol("mpc_controller_brake_state") is None):
             return f"{backend.library} has no C step (generated before it existed)"
         return None
 
@@ -139,6 +141,9 @@ class CController:
         c.proximity = law is not None
         if law is not None:
             c.proximity_zone, c.proximity_min_speed = law.zone, law.min_speed
+        c.predict_obstacles = py.planes.predict_obstacles
+        for name, value in social_settings(py.planes.personal_space).items():
+            setattr(c, name, value)
         c.acceleration_limit = int(py.structure.acceleration_constraints)
         c.jerk_limit = int(py.structure.jerk_constraints)
         c.turn = py.turn is not None
@@ -183,11 +188,24 @@ class CController:
 
     def brake(self, state: ControllerState, pose: np.ndarray, xi0: np.ndarray,
               outcome: Outcome = Outcome.HOLD) -> tuple[StepOutput, ControllerState]:
-        """Brake within the acceleration limit, solving nothing (a node's watchdogs): the
-        Python controller's, which the C step's own blind braking matches."""
-        return self.python.brake(state, pose, xi0, outcome)
+        """:meth:`Controller.brake <.controller.Controller.brake>` (a node's watchdogs), in
+        C: ``mpc_controller_brake_state``, which needs no QP."""
+        if self.python.settings is not self._filled:
+            self._fill_settings()
+        self._plan[:] = np.reshape(state.plan, self._plan.shape)
+        self._u_last[:] = state.u_last
+        self._u_last2[:] = state.u_before
+        s = self._state
+        s.failures, s.turning, s.turn_blocked = state.failures, state.turning, state.turn_blocked
+        point = (ctypes.c_double * 2)(*np.asarray(xi0, dtype=float))
+        where = (ctypes.c_double * 3)(*np.asarray(pose, dtype=float))
+        if self._brake(ctypes.byref(self._settings), ctypes.byref(s), where, point,
+                       int(outcome), ctypes.byref(self._out), ctypes.byref(self._next)):
+            raise RuntimeError("mpc_controller_brake_state refused its arguments")
+        return self._outputs(None, f"not solved ({outcome.name.lower()})")
 
-    def _outputs(self, index: np.ndarray | None) -> tuple[StepOutput, ControllerState]:
+    def _outputs(self, index: np.ndarray | None, status: str | None = None
+                 ) -> tuple[StepOutput, ControllerState]:
         n, m = self.structure.horizon, self.structure.n_slots
         o, out, nxt = self._o, self._out, self._next
         source = o["source"][:m].astype(np.int64)
@@ -199,8 +217,8 @@ class CController:
                             o["dl"].reshape(-1, n + 1)[:m].copy(), source,
                             o["relaxed"][:m].astype(bool))
         outcome = Outcome(out.outcome)
-        status = "solved" if out.solved else ("not solved (blind)" if outcome == Outcome.BLIND
-                                              else "failed (C step)")
+        status = status or ("solved" if out.solved else (
+            "not solved (blind)" if outcome == Outcome.BLIND else "failed (C step)"))
         result = StepResult(o["plan_u"].reshape(n, 2).copy(), o["plan_xi"].reshape(n + 1, 2).copy(),
                             o["slack"][:m].copy(), bool(out.solved), status)
         step = StepOutput(o["u"].copy(), o["wheels"].copy(), outcome, result, planes,

@@ -23,6 +23,8 @@ from typing import Literal
 
 import numpy as np
 
+from ..base.geometry import TINY
+
 #: Hall's proxemic zones, on the gap between the bodies [m] (as HuNavSim measures them,
 #: docs/metrics.md): within the intimate zone only those one is close to, within the
 #: personal one friends.
@@ -35,6 +37,11 @@ CREEP_SPEED = 0.05
 BOUNDARY_VALUE = 0.01
 #: Below this speed a pedestrian's heading is unknown: it is taken as facing the robot [m/s].
 STILL_SPEED = 0.05
+#: Below this relative speed the robot's motion gives no ray to the virtual box: P1 is
+#: its point nearest the robot [m/s].
+NO_RELATIVE_SPEED = 1e-9
+#: A P1 this close to the pedestrian's centre gives no direction: +x is taken [m].
+DIRECTION_TOL = 1e-9
 
 PassingSide = Literal["left", "right"]
 
@@ -59,10 +66,15 @@ class PersonalSpace:
     """Side of the pedestrian on which robots pass, which gets ``d_narrow``. ``left`` is the
     thesis's convention (d_s < d_l on the pedestrian's left)."""
 
+    def sides(self) -> tuple[float, float]:
+        """The limits on the pedestrian's right and left [m]: the passing side's is
+        ``d_narrow``."""
+        return ((self.d_wide, self.d_narrow) if self.passing_side == "left"
+                else (self.d_narrow, self.d_wide))
+
     def sigmas(self, speed) -> tuple[np.ndarray, float, float, float]:
         """(sigma_h (front, grows with speed), sigma_r (rear), sigma_right, sigma_left) [m]."""
-        right, left = ((self.d_wide, self.d_narrow) if self.passing_side == "left"
-                       else (self.d_narrow, self.d_wide))
+        right, left = self.sides()
         d_h = self.d_h0 + self.d_h_per_speed * np.asarray(speed, dtype=float)
         return sigma(d_h, self.l_r), sigma(self.d_r, self.l_r), sigma(right, self.l_r), sigma(
             left, self.l_r)
@@ -142,15 +154,15 @@ def contact_direction(robot, robot_velocity, centre, velocity, radius):
     robot, centre = np.asarray(robot, dtype=float), np.asarray(centre, dtype=float)
     v_rel = np.asarray(robot_velocity, dtype=float) - np.asarray(velocity, dtype=float)
     speed = np.linalg.norm(v_rel, axis=-1, keepdims=True)
-    u = v_rel / np.maximum(speed, 1e-12)
+    u = v_rel / np.maximum(speed, TINY)
     t = _first_hit(robot, u, centre, radius)
-    hit = np.isfinite(t) & (speed[..., 0] > 1e-9)
+    hit = np.isfinite(t) & (speed[..., 0] > NO_RELATIVE_SPEED)
     p1 = robot + np.where(hit, t, 0.0)[..., None] * u
     away = np.where(hit[..., None], p1 - centre, robot - centre)
     norm = np.linalg.norm(away, axis=-1, keepdims=True)
     fallback = np.zeros_like(away)
     fallback[..., 0] = 1.0
-    return np.where(norm > 1e-9, away / np.maximum(norm, 1e-12), fallback)
+    return np.where(norm > DIRECTION_TOL, away / np.maximum(norm, TINY), fallback)
 
 
 def delta_l_sl(ps: PersonalSpace, robot, robot_velocity, centre, velocity, ped_radius,

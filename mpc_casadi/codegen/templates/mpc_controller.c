@@ -1,11 +1,13 @@
 /* The whole controller step in C (mpc_casadi): the C form of the Python
- * mpc_casadi.control.controller.Controller.step, line for line, for the default
- * configuration (hot-started DAQP, linear velocity constraints, plain half-planes).
+ * mpc_casadi.control.controller.Controller.step, line for line, for the hot-started DAQP
+ * with linear velocity constraints, and of Controller.brake (mpc_controller_brake).
  * Each function names the Python one it mirrors; the arithmetic is done in the same
- * order, so the two agree to rounding (tests/test_c_step.py holds them to 1e-9).
+ * order, so the two agree to rounding (tests/test_c_step.py and test_c_step_ports.py
+ * hold them to 1e-9).
  *
  *   turning on the spot (control/turning.py), predicted headings (base/model.py),
- *   half-planes (control/constraints.py: tangents, maximally-violated wall lines,
+ *   half-planes (control/constraints.py: tangents or socially-compliant ones
+ *   (perception/social.py), obstacles predicted or held, maximally-violated wall lines,
  *   margins that yield), the QP (mpc_step, hot_daqp.c), validation, recovery
  *   (control/recovery.py: escape motions, lines moved within reach, clearance),
  *   fallback, braking, the exact command limiter and the wheel speeds.
@@ -188,6 +190,79 @@ static int finite_row(const double* v, int n) {
   return 1;
 }
 
+/* constraints.py: assemble's empty slots (h = 0, l = 1, dl = 0) */
+static void inactive(planes_t* out) {
+  for (int k = 0; k < M; k++) {
+    out->source[k] = INT64_MIN;
+    out->relaxed[k] = 0;
+    for (int i = 0; i <= N; i++) {
+      out->h[k][i][0] = out->h[k][i][1] = 0;
+      out->l[k][i] = 1;
+      out->dl[k][i] = 0;
+    }
+  }
+}
+
+/* constraints.py: assemble's ahead: how far each stage predicts the obstacles [s per
+ * stage]; 0 holds them where measured */
+static double obstacle_step(const mpc_settings* s) { return s->predict_obstacles ? s->tau : 0.0; }
+
+/* social.py: contact_direction, the unit vector from the centre c to P1 (Algorithm 1,
+ * line 1), with _first_hit: where P's velocity relative to the pedestrian's meets the
+ * virtual box of the radius given, else the box's point nearest P */
+static void contact_direction(const double* robot, const double* rv, const double* c,
+                              const double* v, double radius, double* u) {
+  const double rel[2] = {rv[0] - v[0], rv[1] - v[1]};
+  const double speed = sqrt(rel[0] * rel[0] + rel[1] * rel[1]);
+  const double den = speed > TINY ? speed : TINY;
+  const double d[2] = {rel[0] / den, rel[1] / den};
+  const double oc[2] = {robot[0] - c[0], robot[1] - c[1]};
+  const double b = d[0] * oc[0] + d[1] * oc[1];
+  const double cc = (oc[0] * oc[0] + oc[1] * oc[1]) - radius * radius;
+  const double disc = b * b - cc;
+  const double t = -b - sqrt(disc > 0.0 ? disc : 0.0);
+  const int hit = disc >= 0 && cc > 0 && t >= 0 && speed > NO_RELATIVE_SPEED;
+  double away[2] = {oc[0], oc[1]};
+  if (hit) { away[0] = (robot[0] + t * d[0]) - c[0]; away[1] = (robot[1] + t * d[1]) - c[1]; }
+  const double norm = sqrt(away[0] * away[0] + away[1] * away[1]);
+  if (norm > DIRECTION_TOL) {
+    const double n = norm > TINY ? norm : TINY;
+    u[0] = away[0] / n;
+    u[1] = away[1] / n;
+  } else { u[0] = 1.0; u[1] = 0.0; }
+}
+
+/* social.py: sigma (Eq. 3.87) */
+static double sigma(double d, double l_r) { return 0.5 * (d + 0.5 * l_r) / sqrt(log(10.0)); }
+
+/* social.py: boundary_radius with _axes and PersonalSpace.sigmas (Eq. 3.85, 3.88) */
+static double boundary_radius(const mpc_settings* s, double alpha, double speed) {
+  const double ca = cos(alpha), sa = sin(alpha);
+  const double sx = sigma(ca >= 0.0 ? s->social_d_right : s->social_d_left, s->social_l_r);
+  const double sy = sa >= 0.0 ? sigma(s->social_d_h0 + s->social_d_h_per_speed * speed, s->social_l_r)
+                              : sigma(s->social_d_r, s->social_l_r);
+  const double k = ca * ca / (2 * (sx * sx)) + sa * sa / (2 * (sy * sy));
+  return sqrt(-log(BOUNDARY_VALUE) / k);
+}
+
+/* social.py: social_half_planes with delta_l_sl and _theta_po, one stage: the tangent to
+ * the virtual box (radius contact) at P1 (Eq. 3.89), its margin Delta l_sl (Algorithm 1) */
+static void social_plane(const mpc_settings* s, const double* robot, const double* rv,
+                         const double* c, const double* v, double ped_radius, double contact,
+                         double* h, double* l, double* dl) {
+  double u[2];
+  contact_direction(robot, rv, c, v, contact, u);
+  const double towards[2] = {robot[0] - c[0], robot[1] - c[1]};
+  const double speed = sqrt(v[0] * v[0] + v[1] * v[1]);
+  const double* facing = speed < STILL_SPEED ? towards : v; /* a still person faces P */
+  const double theta_po = atan2(facing[1], facing[0]) - 0.5 * M_PI;
+  const double rho = boundary_radius(s, atan2(u[1], u[0]) - theta_po, speed);
+  *dl = rho - ped_radius > 0.0 ? rho - ped_radius : 0.0;
+  h[0] = -u[0];
+  h[1] = -u[1];
+  *l = -(u[0] * c[0] + u[1] * c[1] + contact);
+}
+
 /* constraints.py: assemble; the candidates' clearances first, the slots' planes after */
 static void assemble(const mpc_settings* s, const double pred[N + 1][2], const mpc_inputs* in,
                      int n_obs, int n_walls, const double ref[N + 1][2], int yield,
@@ -195,13 +270,14 @@ static void assemble(const mpc_settings* s, const double pred[N + 1][2], const m
   double key[NC];
   int src[NC], count = 0;
   const double* pos = pred[0];
+  const double ahead = obstacle_step(s);
   for (int j = 0; j < n_obs; j++) {
     const double* o = in->obstacles[j];
     if (!finite_row(o, 5) || o[4] < 0) continue;
     const double contact = s->robot_radius + o[4] + s->epsilon;
     double best = INFINITY;
     for (int i = 0; i <= N; i++) {
-      const double t = i * s->tau, dx = pred[i][0] - (o[0] + t * o[2]);
+      const double t = i * ahead, dx = pred[i][0] - (o[0] + t * o[2]);
       const double dy = pred[i][1] - (o[1] + t * o[3]);
       best = fmin(best, sqrt(dx * dx + dy * dy));
     }
@@ -221,26 +297,28 @@ static void assemble(const mpc_settings* s, const double pred[N + 1][2], const m
     key[j] = kk;
     src[j] = ks;
   }
-  for (int k = 0; k < M; k++) {
-    out->source[k] = INT64_MIN;
-    out->relaxed[k] = 0;
-    for (int i = 0; i <= N; i++) {
-      out->h[k][i][0] = out->h[k][i][1] = 0;
-      out->l[k][i] = 1;
-      out->dl[k][i] = 0;
-    }
-  }
+  inactive(out);
   double legs[N + 2][2]; /* P, then the reference window */
   memcpy(legs[0], pos, sizeof(legs[0]));
   memcpy(legs[1], ref, sizeof(double) * 2 * (N + 1));
+  double vel[N + 1][2]; /* constraints.py: _plan_velocity, for social half-planes */
+  for (int i = 0; i < N; i++)
+    for (int d = 0; d < 2; d++) vel[i][d] = (pred[i + 1][d] - pred[i][d]) / s->tau;
+  memcpy(vel[N], vel[N - 1], sizeof(vel[N]));
   for (int k = 0; k < M && k < count; k++) {
-    double dl = s->safety_distance;
+    double dl[N + 1];
+    fill(dl, N + 1, s->safety_distance);
     out->source[k] = src[k];
     if (src[k] >= 0) {
       const double* o = in->obstacles[src[k]];
       const double contact = s->robot_radius + o[4] + s->epsilon, x_axis[2] = {1.0, 0.0};
       for (int i = 0; i <= N; i++) {
-        const double t = i * s->tau, c[2] = {o[0] + t * o[2], o[1] + t * o[3]};
+        const double t = i * ahead, c[2] = {o[0] + t * o[2], o[1] + t * o[3]};
+        if (s->social) {
+          social_plane(s, pred[i], vel[i], c, o + 2, o[4], contact, out->h[k][i],
+                       &out->l[k][i], &dl[i]);
+          continue;
+        }
         double n[2];
         unit_or(pred[i][0] - c[0], pred[i][1] - c[1], x_axis, n);
         out->h[k][i][0] = -n[0];
@@ -248,15 +326,17 @@ static void assemble(const mpc_settings* s, const double pred[N + 1][2], const m
         out->l[k][i] = -(n[0] * c[0] + n[1] * c[1] + contact);
       }
       if (yield && hypot(o[2], o[3]) < YIELD_SPEED) {
-        double gap = INFINITY;
+        double gap = INFINITY, least = INFINITY, floor[N + 1];
         for (int i = 0; i <= N; i++) gap = fmin(gap, point_segment(o, legs[i], legs[i + 1]));
         /* a floor under a person's margin (constraints.py: person_clearance), unless the
            goal the window holds lies within it */
-        const double floor = fmin(s->person_clearance, dl);
+        for (int i = 0; i <= N; i++) least = fmin(least, floor[i] = fmin(s->person_clearance, dl[i]));
         const int held = ref[N][0] == ref[N - 1][0] && ref[N][1] == ref[N - 1][1];
-        const double yielded = yielded_margin(gap - contact, dl);
-        dl = (!held || hypot(ref[N][0] - o[0], ref[N][1] - o[1]) - contact >= floor)
-                 ? fmax(yielded, floor) : yielded;
+        const int floored = !held || hypot(ref[N][0] - o[0], ref[N][1] - o[1]) - contact >= least;
+        for (int i = 0; i <= N; i++) {
+          const double yielded = yielded_margin(gap - contact, dl[i]);
+          dl[i] = floored ? fmax(yielded, floor[i]) : yielded;
+        }
       }
     } else {
       const double* w = in->walls[-1 - src[k]];
@@ -272,10 +352,10 @@ static void assemble(const mpc_settings* s, const double pred[N + 1][2], const m
         double gap = INFINITY;
         for (int i = 0; i <= N; i++)
           gap = fmin(gap, segment_segment(legs[i], legs[i + 1], w, w + 2));
-        dl = yielded_margin(gap - contact, dl);
+        for (int i = 0; i <= N; i++) dl[i] = yielded_margin(gap - contact, dl[i]);
       }
     }
-    for (int i = 0; i <= N; i++) out->dl[k][i] = dl;
+    memcpy(out->dl[k], dl, sizeof(dl));
   }
 }
 
@@ -428,7 +508,7 @@ static void speed_limits(const mpc_settings* s, const double xi[N + 1][2], const
     if (!is_person(o)) continue;
     double dist[N + 1], lx[N + 1], ly[N + 1];
     for (int i = 0; i <= N; i++) {
-      const double t = s->tau * i;
+      const double t = obstacle_step(s) * i;
       lx[i] = o[0] + t * o[2] - axle[i][0];
       ly[i] = o[1] + t * o[3] - axle[i][1];
       dist[i] = sqrt(lx[i] * lx[i] + ly[i] * ly[i]);
@@ -460,7 +540,7 @@ static int approach_rows(const mpc_settings* s, const mpc_inputs* in, int n_obs,
   double gap[MPC_MAX_OBSTACLES], along[MPC_MAX_OBSTACLES];
   int keep[MPC_MAX_OBSTACLES], n = 0;
   double limit_of[MPC_MAX_OBSTACLES];
-  const double step = s->tau;
+  const double step = obstacle_step(s);
   const double along_last = e[0] * u_last[0] + e[1] * u_last[1];
   const double drift[2] = {s->tau * e[0] * along_last, s->tau * e[1] * along_last};
   for (int j = 0; j < n_obs; j++) {
@@ -715,26 +795,37 @@ static void copy_result(const result_t* r, mpc_outputs* out) {
   out->solved = r->success;
 }
 
-/* controller.py: Controller._brake (the sensor reports nothing) */
-static void brake_blind(const mpc_settings* s, const mpc_inputs* in, const mpc_state* st,
-                        mpc_outputs* out, mpc_state* next) {
+/* controller.py: Controller.brake (the sensor reports nothing, a watchdog): braking within
+ * the limits, no QP, every slot inactive */
+int mpc_controller_brake_state(const mpc_settings* s, const mpc_state* state,
+                               const double pose[3], const double xi0[2], int outcome,
+                               mpc_outputs* out, mpc_state* next) {
+  if (!s || !state || !pose || !xi0 || !out || !next) return 1;
+  const mpc_state st = *state; /* next may be state */
   planes_t pl;
   result_t r;
-  brake_inputs(st->u_last, s->du_max, next->plan);
-  finish(s, in, 0, st, next->plan[0], out, next);
-  path_of(in->xi0, next->plan, s->tau, out->predicted);
-  assemble(s, out->predicted, in, 0, 0, in->ref, 0, &pl);
+  double near[1][2], allowed[1];
+  brake_inputs(st.u_last, s->du_max, next->plan);
+  out->limit_conflict = limit(next->plan[0], st.u_last, st.u_last2, pose[2], s, 0, near,
+                              allowed, out->u);
+  memcpy(next->u_last2, st.u_last, sizeof(st.u_last));
+  memcpy(next->u_last, out->u, sizeof(out->u));
+  point_to_wheels(out->u, pose[2], s, out->wheels);
+  path_of(xi0, next->plan, s->tau, out->predicted);
+  inactive(&pl);
   fill((double*)r.u, 2 * N, NAN);
   fill((double*)r.xi, 2 * (N + 1), NAN);
   fill(r.slack, M, NAN);
+  r.slack[M] = NAN;
   r.success = 0;
   copy_planes(&pl, out);
   copy_result(&r, out);
-  out->outcome = MPC_BLIND;
+  out->outcome = outcome;
   out->turning = 0;
-  next->failures = st->failures;
+  next->failures = st.failures;
   next->turning = 0;
-  next->turn_blocked = st->turn_blocked;
+  next->turn_blocked = st.turn_blocked;
+  return 0;
 }
 
 int mpc_controller_step_state(int mem, const mpc_settings* s, const mpc_state* st,
@@ -742,7 +833,7 @@ int mpc_controller_step_state(int mem, const mpc_settings* s, const mpc_state* s
   if (!s || !st || !in || !out || !next || in == (const mpc_inputs*)out) return 1;
   mpc_state prev = *st; /* next may be st */
   st = &prev;
-  if (in->blind) { brake_blind(s, in, st, out, next); return 0; }
+  if (in->blind) return mpc_controller_brake_state(s, st, in->pose, in->xi0, MPC_BLIND, out, next);
   const int n_obs = !s->position_constraints ? 0
       : (in->n_obstacles < MPC_MAX_OBSTACLES ? (in->n_obstacles > 0 ? in->n_obstacles : 0)
                                              : MPC_MAX_OBSTACLES);
@@ -830,6 +921,11 @@ int mpc_controller_open(mpc_controller* c) {
 int mpc_controller_step(mpc_controller* c, const mpc_settings* s, const mpc_inputs* in,
                         mpc_outputs* out) {
   return mpc_controller_step_state(c->mem, s, &c->state, in, out, &c->state);
+}
+
+int mpc_controller_brake(mpc_controller* c, const mpc_settings* s, const double pose[3],
+                         const double xi0[2], mpc_outputs* out) {
+  return mpc_controller_brake_state(s, &c->state, pose, xi0, MPC_HOLD, out, &c->state);
 }
 
 void mpc_controller_close(mpc_controller* c) {
