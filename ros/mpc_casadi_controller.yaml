@@ -21,6 +21,7 @@ mpc_casadi_controller:
     desired_linear_vel: 0.36         # [m/s] speed the plan is timed at
     xy_goal_tolerance: 0.1           # [m]
     plan_mode: track                 # progress (the default): by progress; track: timed (anchor points need it); goals
+    local_replan: false              # true: detours round people standing (needs plan_mode: progress; replan.* its settings)
     laser_pose: [0.0, 0.0, 0.0]      # [x m, y m, yaw rad] of the laser from the axle centre
     scan_noise_std: 0.02             # [m] range noise of the laser
     track_max_age: 3.0               # [s]

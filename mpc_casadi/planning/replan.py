@@ -120,13 +120,16 @@ class Replanner:
         self.people = StillPeople(params)
         self.last = -math.inf
         self.attempts: list[Attempt] = []
+        self.standing = np.empty((0, 3))
+        """The people (m, 3) [x, y, radius] [m] standing for ``still_time`` at the last
+        step."""
 
     def step(self, t: float, here: np.ndarray, ahead: np.ndarray, seen: np.ndarray,
              segments: np.ndarray, stuck: bool) -> Attempt | None:
         """At time t [s], with the plan's point for the robot at ``here`` (2,) and its
         points ahead (K, 2), the obstacles ``seen`` (n, 5) and the walls (K, 2, 2): the
         attempt at a new plan from ``here`` when one is due, else None."""
-        standing = self.people.update(t, seen)
+        standing = self.standing = self.people.update(t, seen)
         if t - self.last < self.params.interval - 1e-9:
             return None
         if blocked(ahead, standing, segments, self.params):

@@ -27,7 +27,7 @@ from ..sim.stall import Stall
 
 #: The straight line the progress made so far is laid along, for the stall detector
 #: (which reads progress as arc length along a polyline) [m].
-_UNROLLED = np.array([[0.0, 0.0], [1e9, 0.0]])
+UNROLLED = np.array([[0.0, 0.0], [1e9, 0.0]])
 
 
 @dataclass
@@ -84,7 +84,7 @@ def take(scenario: Scenario, current: Following | None, frame: str, waypoints: n
         tolerance = scenario.reference.goal_tolerance
         return Following(frame, None, ProgressReference(progress_params(scenario), waypoints,
                                                         p), None,
-                         Stall(config, _UNROLLED, tolerance))
+                         Stall(config, UNROLLED, tolerance))
     follower = adapters.follower(scenario, waypoints)
     anchor = (adapters.anchor_loop(scenario, follower.path, 0, generate)
               if generate is not None and not follower.goals_mode else None)

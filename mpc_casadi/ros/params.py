@@ -35,6 +35,7 @@ from ..sim.config import (
     SensorConfig,
     Size,
 )
+from ..sim.replan_config import ReplanConfig
 from ..sim.scenario_file import ScenarioError, describe, not_plain
 
 _STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
@@ -112,6 +113,14 @@ class NodeParams:
     track_moving_hits: Annotated[int, Field(ge=1, le=50)] = 3
     """Consistent velocity measurements in a row before a track is a moving object
     (``sensor.track_moving_hits``). [3]"""
+    local_replan: bool = False
+    """Replan locally round what blocks the plan: people the node sees standing and the
+    lines its laser sees, with the planning layer the simulator's ``reference.replan``
+    runs (``ros/local_replan.py``, docs/ros2.md "Local replanning"); needs ``plan_mode:
+    progress``. The plan topic stays the source. [false]"""
+    replan: ReplanConfig = field(default_factory=ReplanConfig)
+    """The planning layer's settings with ``local_replan`` (a scenario's
+    ``reference.replan``, docs/planning.md)."""
     cache_dir: str = ""
     """Folder of compiled solvers; empty: ``$MPC_CASADI_CODEGEN_CACHE`` or the cache
     folder. [""]"""
@@ -202,6 +211,11 @@ def from_parameters(values: dict[str, Any], source: str = "parameters",
             f"{origin}: avoidance.anchor_points: the anchor-point generator bends a timed "
             f"plan, and plan_mode is {params.plan_mode}; expected plan_mode: track, or "
             "anchor_points: false")
+    if params.local_replan and params.plan_mode != "progress":
+        origin = COMMAND_LINE if {"local_replan", "plan_mode"} & cli else source
+        raise ScenarioError(
+            f"{origin}: local_replan: a detour is followed by progress, and plan_mode is "
+            f"{params.plan_mode}; expected plan_mode: progress, or local_replan: false")
     rate_from = COMMAND_LINE if {"controller_frequency", "controller.tau"} & cli else source
     radius_from = COMMAND_LINE if {"robot_radius", "robot.radius"} & cli else source
     given_tau = "controller.tau" in ours
@@ -230,7 +244,8 @@ def scenario_of(params: NodeParams) -> Scenario:
     return Scenario(
         name="ros", reference=ReferenceConfig(
             waypoints=[(0.0, 0.0)], speed=params.desired_linear_vel, mode=params.plan_mode,
-            goal_tolerance=params.xy_goal_tolerance),
+            goal_tolerance=params.xy_goal_tolerance,
+            replan=params.replan if params.local_replan else None),
         robot=params.robot, controller=params.controller, avoidance=params.avoidance,
         sensor=SensorConfig(mode="laser", noise_std=params.scan_noise_std,
                             track_max_age=params.track_max_age,

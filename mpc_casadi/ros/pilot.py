@@ -40,6 +40,7 @@ from ..perception.tracking import TrackerState
 from ..sim import adapters
 from .following import Following, take
 from .inputs import Reason, ScanCount, ScanWatch, refusal
+from .local_replan import LocalReplan
 from .params import NodeParams, scenario_of
 
 #: Odometry kept to place a scan at its own stamp [messages].
@@ -154,6 +155,9 @@ class Pilot:
         self._refused: dict[str, str] = {}
         """A refused message's line, by topic (odometry, scan, plan), until a usable one."""
         self.watch = ScanWatch(params.scan_timeout)
+        self.local = LocalReplan(self.scenario) if params.local_replan else None
+        """Local replanning round what blocks the plan (``local_replan``), else None."""
+        self._stuck = False
         x, y, yaw = params.laser_pose
 
     def restart(self) -> None:
@@ -308,19 +312,25 @@ class Pilot:
         p = point_position(pose, self.ctrl.settings.epsilon)
         if self._incoming is not None:
             frame, waypoints = self._incoming
-            self._plan = take(self.scenario, self._plan, frame, waypoints, p,
-                              self.anchor_generator)
+            if self.local is not None and (self._plan is None or self._plan.frame != frame):
+                self.local.detour = None  # nothing followed, or in another frame
+            if self.local is None or self.local.admits(waypoints, p, self._sensed[2]):
+                self._plan = take(self.scenario, self._plan, frame, waypoints, p,
+                                  self.anchor_generator)
             self._incoming = None
         kind, reason = self._stale(now)
         plan, tau = self._plan, self.ctrl.settings.tau
         perception_ms, window, record, stuck = 0.0, None, None, False
         if kind is Reason.NONE:
             perception_ms = self._perceive(p)
+            if self.local is not None:  # a detour round what blocks it, when one is due
+                self.local.step(now, plan, pose, p, self._sensed[0], self._sensed[2],
+                                self._stuck)
             window = plan.follow(tau, pose, p)
             if plan.done:
                 kind, reason = Reason.PLAN_END, "the plan's end is reached"
             else:
-                stuck = plan.stalled(tau, p)
+                stuck = self._stuck = plan.stalled(tau, p)
         obstacles, ids, walls, scan_stamp = self._sensed
         obstacles = obstacles.copy()
         if scan_stamp is not None and len(obstacles):  # constant velocity to the tick
