@@ -121,6 +121,22 @@ def test_orca_pedestrians_avoid_a_robot_that_drives_at_them():
     assert np.allclose(state[0, :2], [0.0, 3.0], atol=0.05)
 
 
+@pytest.mark.parametrize("space", [0.0, 0.01, 0.1])
+def test_orca_keeps_the_safety_space_beyond_the_radii_from_others_and_the_robot(space):
+    """ORCA passes at the distance it sees: the radii, each padded by safety_space."""
+    robot = np.array([0.0, 0.1, 0.0, 0.0, 0.4])  # standing on the walkers' way
+    peds = [{"position": [-4.0, 0.05], "goal": [4.0, 0.05], "preferred_speed": 1.0},
+            {"position": [4.0, -0.05], "goal": [-4.0, -0.05], "preferred_speed": 1.0}]
+    sc = scenario(peds, visible=True, pedestrians={"model": "orca", "robot_visible": True,
+                                                   "orca": {"safety_space": space}})
+    states = walk(sc, 100, robot)
+    gap = np.linalg.norm(states[:, 0, :2] - states[:, 1, :2], axis=1)
+    to_robot = np.linalg.norm(states[:, :, :2] - robot[:2], axis=2) - 0.7
+    assert gap.min() >= 0.6 + 2 * space - 2e-3 and to_robot.min() >= 2 * space - 2e-3
+    assert to_robot.min() < 2 * space + 0.1  # they did pass close by
+    assert np.allclose(states[-1, :, :2], [[4.0, 0.05], [-4.0, -0.05]], atol=0.05)
+
+
 @pytest.mark.parametrize("model", ["orca", SOCIAL_FORCE])
 def test_walls_are_not_walked_through(model):
     sc = scenario([{"position": [0.0, 0.0], "goal": [4.0, 0.3], "preferred_speed": 1.0}],
@@ -208,6 +224,8 @@ def test_a_closed_loop_with_orca_pedestrians_is_sane_and_deterministic():
      "obstacles.0.preferred_speed: Input should be greater than 0"),
     ({"pedestrians": {"orca": {"max_neighbors": 0}}},
      "pedestrians.orca.max_neighbors: Input should be greater than or equal to 1"),
+    ({"pedestrians": {"orca": {"safety_space": -0.01}}},
+     "pedestrians.orca.safety_space: Input should be greater than or equal to 0"),
 ])
 def test_a_bad_pedestrian_setting_is_one_line(change, says):
     with pytest.raises(ScenarioError) as err:

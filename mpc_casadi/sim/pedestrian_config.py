@@ -49,6 +49,11 @@ class OrcaConfig:
     max_speed: Speed = 1.0
     """Largest speed of a pedestrian [m/s]; one with a faster ``preferred_speed`` (or
     ``velocity``) gets that as its largest."""
+    safety_space: Annotated[float, Field(ge=0, le=1)] = 0.0
+    """Added to every agent's radius as ORCA sees it, the robot's too [m], within [0, 1]:
+    ORCA picks the least change of velocity, so agents pass at exactly the distance it
+    sees, and with 0 people brush past the robot at contact. CrowdNav's ORCA adds 0.01 m
+    (``radius + 0.01 + safety_space``, its humans' ``safety_space`` 0). [0]"""
 
 
 #: Largest departure of a rotation matrix from orthonormal: a matrix written with nine

@@ -4,7 +4,8 @@
 
 Each pedestrian is an agent whose preferred velocity points at its goal at its preferred
 speed (``model.preferred_velocity``); ORCA picks the velocity nearest to it that stays
-collision-free for ``time_horizon`` seconds. Walls are RVO obstacles (one two-vertex
+collision-free for ``time_horizon`` seconds, every radius padded by ``safety_space``
+(CrowdNav's ORCA pads by 0.01 m; docs/pedestrians.md). Walls are RVO obstacles (one two-vertex
 obstacle per segment). A visible robot is one more agent, put where the robot is at every
 substep with the robot's velocity, so the pedestrians take it into account (and
 assume, as ORCA does, that it shares the avoiding). A standing pedestrian has a top speed
@@ -48,14 +49,16 @@ class Orca:
         self._radius = walkers.radius.tolist()
         for i in range(len(walkers)):
             self.sim.addAgent(tuple(walkers.position[i]), s.neighbor_dist, s.max_neighbors,
-                              s.time_horizon, s.time_horizon_obst, self._radius[i],
+                              s.time_horizon, s.time_horizon_obst,
+                              self._radius[i] + s.safety_space,
                               self._top[i], tuple(walkers.velocity[i]))
         # every agent starts at its top speed; step() changes it only when one stops or goes
         self._standing = [False] * len(walkers)
         if self.robot_visible:
             self._robot = self.sim.addAgent(
                 (1e6, 1e6), s.neighbor_dist, s.max_neighbors, s.time_horizon,
-                s.time_horizon_obst, float(walkers.robot_radius), _ROBOT_MAX_SPEED, (0.0, 0.0))
+                s.time_horizon_obst, float(walkers.robot_radius) + s.safety_space,
+                _ROBOT_MAX_SPEED, (0.0, 0.0))
         for a, b in walkers.walls:
             self.sim.addObstacle([tuple(a), tuple(b)])
         if len(walkers.walls):
