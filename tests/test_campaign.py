@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 import yaml
 
-from mpc_casadi.campaign.families import FAMILIES, FamilySettings, generate
+from mpc_casadi.campaign.families import FAMILIES, FamilySettings, PlacementError, generate
 from mpc_casadi.campaign.spec import _ADAPTER, load_campaign
 from mpc_casadi.campaign.store import RESULTS, Store
 from mpc_casadi.cli import main
@@ -69,6 +69,22 @@ def test_every_family_gives_valid_scenes_that_depend_only_on_the_seed(family):
         others = [q for q in sc.obstacles if q is not o]
         assert all(((o.position[0] - q.position[0]) ** 2 + (o.position[1] - q.position[1])
                     ** 2) ** 0.5 >= o.radius + q.radius for q in others)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize("width", [1.0, 1.6])
+def test_doorway_people_walk_through_the_door_not_the_wall(seed, width):
+    s = FamilySettings(humans=4, size=4.0, width=width, speed=(0.6, 1.2))
+    doc = generate("doorway", s, seed)
+    for h in doc["obstacles"]:  # constant velocity: a straight line to where it stands
+        p, v = np.array(h["position"]), np.array(h["velocity"])
+        at_door = p[1] + v[1] * (4.0 - p[0]) / v[0]
+        assert p[0] > 4.0 > p[0] + v[0] * h["stop_at"] and abs(at_door) <= width / 2 - 0.3
+
+
+def test_a_door_no_one_fits_through_is_one_line():
+    with pytest.raises(PlacementError, match="settings.width: a door of 0.5 m lets no "):
+        generate("doorway", FamilySettings(width=0.5), 1)
 
 
 def test_a_density_that_cannot_be_placed_is_one_line(tmp_path, capsys):

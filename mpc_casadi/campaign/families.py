@@ -13,7 +13,8 @@ speed and stand at the goal (``stop_at``: the time they arrive).
 * ``head_on``: people on the robot's path walking towards it.
 * ``overtaking``: slower people ahead on the path walking the same way.
 * ``standing``: people standing on and beside the path.
-* ``doorway``: a wall across the path with a door; people come through it.
+* ``doorway``: a wall across the path with a door; people come through it (each one's
+  straight line passes the opening with its body clear of the edges).
 * ``slow_crossers``: people crossing the path slowly (``speed``, e.g. 0.05-0.4 m/s),
   square to it or diagonally, timed to meet the robot there.
 * ``step_out``: people standing beside the path who start walking across it as the
@@ -219,10 +220,23 @@ def _doorway(scene: _Scene) -> None:
     far = float(np.linalg.norm(scene.goal - scene.start)) + s.size
     scene.walls += [[[door, half], [door, half + 6.0]], [[door, -half], [door, -half - 6.0]]]
 
+    room = half - s.radius[1]  # the body clear of the door's edges
+    if room <= 0:
+        raise PlacementError(f"settings.width: a door of {s.width:g} m lets no pedestrian "
+                             f"of radius {s.radius[1]:g} m through; expected a width above "
+                             f"{2 * s.radius[1]:g} m")
+
     def draw():
-        start = np.array([rng.uniform(door + 1.0, far), rng.uniform(-2.5, 2.5)])
-        goal = np.array([rng.uniform(-s.size, 0.0), rng.uniform(-2.5, 2.5)])
-        return start, goal
+        # the straight line through the opening: a constant-velocity pedestrian, which
+        # ignores walls, would otherwise walk through the wall beside the door
+        for _ in range(PLACEMENT_ATTEMPTS):
+            start = np.array([rng.uniform(door + 1.0, far), rng.uniform(-2.5, 2.5)])
+            goal = np.array([rng.uniform(-s.size, 0.0), rng.uniform(-2.5, 2.5)])
+            at_door = start[1] + (start[0] - door) / (start[0] - goal[0]) * (goal[1] - start[1])
+            if abs(at_door) <= room:
+                return start, goal
+        raise PlacementError(f"settings.width: no pedestrian's line through the door of "
+                             f"{s.width:g} m in {PLACEMENT_ATTEMPTS} draws; expected a wider door")
 
     for _ in range(s.humans):
         scene.place(draw)
