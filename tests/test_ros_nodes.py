@@ -219,3 +219,16 @@ def test_lifecycle_deactivate_publishes_zero_and_stops_cleanup_releases(ros, the
     assert loop.ctrl.trigger_cleanup() == TransitionCallbackReturn.SUCCESS
     assert loop.ctrl.pilot is None  # the controller and its solver are let go
     assert loop.probe.count_publishers("/cmd_vel") == 0
+
+
+@pytest.mark.slow
+def test_local_replanning_takes_the_node_round_people_standing_across_its_plan(ros, thesis):
+    """scenarios/standing_cluster.yaml over topics, the simulator publishing the plan
+    through the three people and the people it senses: the node's own detour
+    (``local_replan``) reaches the goal without touching anyone."""
+    scenario = thesis("standing_cluster")
+    loop = Loop(ros, scenario, local_replan=True).run()
+    summary = world_summary(loop.sim.result)
+    assert summary["goal_reached"] and summary["collisions"] == 0
+    assert summary["min_clearance"] > 0.45  # never inside anyone's intimate zone
+    assert len(loop.ctrl.pilot.local.attempts) == 1
