@@ -439,3 +439,21 @@ def test_a_local_workers_lost_heartbeat_at_shutdown_is_not_printed_but_its_other
     finally:
         logger.filters[:] = before
         signal.signal(signal.SIGINT, handler)
+
+
+def test_one_variant_of_a_campaign_runs_alone_and_an_unknown_one_is_one_line(tmp_path,
+                                                                            capsys):
+    doc = TINY | {"episodes": 2, "variants": {"plain": {"avoidance": {"anchor_points": False}},
+                                              "anchor": {"avoidance": {"anchor_points": True}}}}
+    source, out = write(tmp_path, doc), tmp_path / "out"
+    assert main(["campaign", str(source), "--out", str(out), "--workers", "1",
+                 "--variant", "anchor", "--replay", "0"]) == 0
+    with sqlite3.connect(out / RESULTS) as db:
+        assert {v for (v,) in db.execute("SELECT variant FROM episodes")} == {"anchor"}
+    assert rows(out) == 2 and "| anchor | 2 |" in (out / "REPORT.md").read_text()
+    capsys.readouterr()
+    assert main(["campaign", str(source), "--out", str(tmp_path / "other"),
+                 "--variant", "social"]) == 2
+    assert one_line(capsys.readouterr().err).endswith(
+        "campaign: --variant 'social': expected one of anchor, plain")
+    assert not (tmp_path / "other").exists()

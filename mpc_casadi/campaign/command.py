@@ -1,7 +1,7 @@
 """``mpc-casadi campaign``: run a campaign, report on one, or write one episode's scenario.
 
     mpc-casadi campaign CAMPAIGN.yaml --out DIR [--workers K] [--scheduler ADDRESS]
-                        [--cache-dir DIR]
+                        [--cache-dir DIR] [--variant V]
     mpc-casadi campaign report DIR [--cache-dir DIR]
     mpc-casadi campaign scene CAMPAIGN.yaml --seed S [--variant V] --out FILE.yaml
 """
@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import yaml
@@ -37,7 +38,8 @@ def add_arguments(parser) -> None:
                                             "$MPC_CASADI_CODEGEN_CACHE or the cache folder; "
                                             "report: the one the campaign ran with)")
     parser.add_argument("--seed", type=int, help="scene: the episode's seed")
-    parser.add_argument("--variant", help="scene: the variant (default: the first)")
+    parser.add_argument("--variant", help="scene: the variant (default: the first); run: "
+                                           "only this variant (default: all)")
     parser.add_argument("--replay", type=int, default=10,
                         help="worst episodes replayed in the report (default 10)")
 
@@ -54,6 +56,8 @@ def command(args, path_of) -> int:
         return _scene(args, path_of)
     source = path_of(args.target, "campaign file", "a YAML file")
     spec = load_campaign(source)
+    if args.variant is not None:  # one variant alone: its own campaign, folder and report
+        spec = replace(spec, variants={args.variant: _variant(spec, args.variant, "campaign")})
     if args.workers < 1:
         raise UserError(f"--workers {args.workers}: expected at least 1")
     folder = path_of(args.out, "--out")
@@ -94,6 +98,14 @@ def command(args, path_of) -> int:
     return 0
 
 
+def _variant(spec, name: str, what: str) -> dict:
+    """The settings of variant ``name``, or one line naming the ones there are."""
+    if name not in spec.variants:
+        raise UserError(f"{what}: --variant {name!r}: expected one of "
+                        f"{', '.join(spec.variants)}")
+    return spec.variants[name]
+
+
 def _as_found(out: Path, existed: bool) -> None:
     """A campaign that stopped before writing anything leaves no record of itself, and no
     folder it created."""
@@ -131,9 +143,7 @@ def _scene(args, path_of) -> int:
     if args.seed < 0:
         raise UserError(f"campaign scene: --seed {args.seed}: expected a seed of 0 or more")
     variant = args.variant or next(iter(spec.variants))
-    if variant not in spec.variants:
-        raise UserError(f"campaign scene: --variant {variant!r}: expected one of "
-                        f"{', '.join(spec.variants)}")
+    _variant(spec, variant, "campaign scene")
     out = path_of(args.out, "--out", "a file")
     if out is None:
         raise UserError("campaign scene: --out: expected the scenario file to write")
