@@ -31,6 +31,12 @@ from mpc_casadi.solvers.opti import OptiMpc
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
 
+def rotation(angle: float) -> np.ndarray:
+    """The 2-D rotation by ``angle`` [deg], to turn a scene's world."""
+    a = math.radians(angle)
+    return np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+
+
 def needs_models(*models: str) -> None:
     """Skip the calling test, naming the extra, if a pedestrian model it walks is not
     installed (ORCA and the social force model: the 'crowds' extra)."""

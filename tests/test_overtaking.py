@@ -10,16 +10,12 @@ import math
 
 import numpy as np
 import pytest
+from support import rotation
 
 from mpc_casadi.anchor.effective import STANDING_SPEED, effective_obstacles
 from mpc_casadi.report.summary import summarize
 from mpc_casadi.sim.config import scenario_from_dict
 from mpc_casadi.sim.loop import run
-
-
-def rotation(angle: float) -> np.ndarray:
-    a = math.radians(angle)
-    return np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
 
 
 def two_walkers(angle: float = 0.0, offset=(0.0, 0.0), step: str = "python") -> dict:

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
+from support import rotation
 
 from mpc_casadi.control import recovery
 from mpc_casadi.problem.structure import MpcSettings
@@ -20,11 +21,6 @@ from mpc_casadi.sim.loop import run
 
 SETTINGS = MpcSettings(v_reverse=0.15)
 RADIUS = 0.4
-
-
-def rotation(angle: float) -> np.ndarray:
-    a = math.radians(angle)
-    return np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
 
 
 def turned(angle: float, offset, xi0, u_last, theta, obstacles, segments):

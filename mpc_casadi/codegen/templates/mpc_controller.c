@@ -579,19 +579,26 @@ static int approach_rows(const mpc_settings* s, const mpc_inputs* in, int n_obs,
   return n;
 }
 
-/* controller.py: project_onto_polygon; 0 when the polygon is empty */
-static int project(const double* point, int n, double rows[][2], double* rhs, double* out) {
+/* polygon.py: _normalised; unit rows, rhs scaled alike, and the bounds with their
+ * tolerance, in place */
+static void normalised(int n, double rows[][2], double* rhs, double* bound) {
   const double tol = 1e-12;
-  double bound[MAX_ROWS], cand[MAX_ROWS + MAX_ROWS * (MAX_ROWS - 1) / 2][2];
-  int inside = 1, count = 0;
   for (int i = 0; i < n; i++) {
     const double scale = sqrt(rows[i][0] * rows[i][0] + rows[i][1] * rows[i][1]);
     rows[i][0] /= scale;
     rows[i][1] /= scale;
     rhs[i] /= scale;
     bound[i] = rhs[i] + tol * (1 + fabs(rhs[i]));
-    if (!(rows[i][0] * point[0] + rows[i][1] * point[1] <= bound[i])) inside = 0;
   }
+}
+
+/* polygon.py: project_onto_polygon; 0 when the polygon is empty */
+static int project(const double* point, int n, double rows[][2], double* rhs, double* out) {
+  double bound[MAX_ROWS], cand[MAX_ROWS + MAX_ROWS * (MAX_ROWS - 1) / 2][2];
+  int inside = 1, count = 0;
+  normalised(n, rows, rhs, bound);
+  for (int i = 0; i < n; i++)
+    if (!(rows[i][0] * point[0] + rows[i][1] * point[1] <= bound[i])) inside = 0;
   if (inside) { out[0] = point[0]; out[1] = point[1]; return 1; }
   for (int i = 0; i < n; i++, count++) {
     const double excess = rows[i][0] * point[0] + rows[i][1] * point[1] - rhs[i];
@@ -622,16 +629,9 @@ static int project(const double* point, int n, double rows[][2], double* rhs, do
 /* polygon.py: polygon_minima, for one direction; 0 when the polygon is empty (rows and
  * rhs are normalised in place, as project does). */
 static int polygon_min(const double* dir, int n, double rows[][2], double* rhs, double* out) {
-  const double tol = 1e-12;
   double bound[MAX_ROWS];
   int found = 0;
-  for (int i = 0; i < n; i++) {
-    const double scale = sqrt(rows[i][0] * rows[i][0] + rows[i][1] * rows[i][1]);
-    rows[i][0] /= scale;
-    rows[i][1] /= scale;
-    rhs[i] /= scale;
-    bound[i] = rhs[i] + tol * (1 + fabs(rhs[i]));
-  }
+  normalised(n, rows, rhs, bound);
   for (int i = 0; i < n; i++)
     for (int j = i + 1; j < n; j++) {
       const double a = rows[i][0], b = rows[i][1], c = rows[j][0], d = rows[j][1];
