@@ -52,18 +52,18 @@ TARGET_P99_MS = 1.0
 @contextlib.contextmanager
 def recording(inputs: list):
     """Every call of the generator in the closed loop appends its inputs to ``inputs``."""
-    step = anchor_loop.AnchorLoop.step
+    advance = anchor_loop.AnchorLoop.advance
 
-    def recorded(self, p, seen, seen_index, segments):
+    def recorded(self, p, seen, segments):
         inputs.append((self.t_ref, np.array(p), np.array(seen), np.array(segments),
                        self.params))
-        return step(self, p, seen, seen_index, segments)
+        return advance(self, p, seen, segments)
 
-    anchor_loop.AnchorLoop.step = recorded
+    anchor_loop.AnchorLoop.advance = recorded
     try:
         yield inputs
     finally:
-        anchor_loop.AnchorLoop.step = step
+        anchor_loop.AnchorLoop.advance = advance
 
 
 def stats(ms: np.ndarray) -> str:

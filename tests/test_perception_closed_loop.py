@@ -198,13 +198,13 @@ def test_anchor_points_avoid_tracked_pedestrians(name, thesis, monkeypatch):
     sc = _with(thesis(name), sensor={"mode": "laser", "noise_std": 0.02, "dropout": 0.02},
                avoidance={"anchor_points": True})
     given = []
-    original = loop.AnchorLoop.step
+    original = loop.AnchorLoop.advance
 
-    def spy(self, p, seen, seen_index, segments):
+    def spy(self, p, seen, segments):
         given.append(np.array(seen))
-        return original(self, p, seen, seen_index, segments)
+        return original(self, p, seen, segments)
 
-    monkeypatch.setattr(loop.AnchorLoop, "step", spy)
+    monkeypatch.setattr(loop.AnchorLoop, "advance", spy)
     result = run(sc)
     s = summarize(result)
     assert result.error is None and s["goal_reached"] and s["collisions"] == 0

@@ -361,5 +361,6 @@ def shift(t_ref: np.ndarray, steps: int = 1) -> np.ndarray:
 def window(traj: np.ndarray, horizon: int) -> np.ndarray:
     """The first N+1 samples, padded with the last one (the MPC's reference window)."""
     traj = np.asarray(traj, dtype=float)
-    idx = np.minimum(np.arange(horizon + 1), len(traj) - 1)
-    return traj[idx]
+    if len(traj) > horizon:  # the common case, a copy without an index array
+        return traj[: horizon + 1].copy()
+    return traj[np.minimum(np.arange(horizon + 1), len(traj) - 1)]

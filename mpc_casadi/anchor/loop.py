@@ -61,19 +61,27 @@ class AnchorLoop:
 
     def step(self, p: np.ndarray, seen: np.ndarray, seen_index: np.ndarray,
              segments: np.ndarray) -> tuple[np.ndarray, AnchorLoop, dict[str, np.ndarray]]:
-        """(MPC reference window (N+1, 2), the loop for the next step, this step's record).
+        """(MPC reference window (N+1, 2), the loop for the next step, this step's record):
+        :meth:`advance`, then :meth:`record`. ``seen_index`` maps rows of ``seen`` to the
+        scenario's obstacle indices."""
+        window_, nxt, res, elapsed = self.advance(p, seen, segments)
+        return window_, nxt, self.record(res, seen_index, elapsed)
 
-        ``seen_index`` maps rows of ``seen`` to the scenario's obstacle indices.
-        """
+    def advance(self, p: np.ndarray, seen: np.ndarray, segments: np.ndarray
+                ) -> tuple[np.ndarray, AnchorLoop, AnchorResult, float]:
+        """(MPC reference window (N+1, 2), the loop for the next step, Algorithm 2's answer,
+        its time [s]): what a control loop computes; the log's :meth:`record` can follow
+        outside the loop's time."""
         start = time.perf_counter()
         res = self.generate(self.t_ref, p, seen, segments, self.params)
         elapsed = time.perf_counter() - start
         nxt = AnchorLoop(self.params, self.horizon, shift(res.t_ref), self.max_obstacles,
                          self.generate)
-        return window(res.t_new, self.horizon), nxt, self.record(res, seen_index, elapsed)
+        return window(res.t_new, self.horizon), nxt, res, elapsed
 
     def record(self, res: AnchorResult, seen_index: np.ndarray, elapsed: float
                ) -> dict[str, np.ndarray]:
+        """The log's record of a step's ``res`` (fixed shapes, padded); ``elapsed`` [s]."""
         m = max(self.max_obstacles, 1)
         obstacle = np.full(m, -1)
         avoided = np.asarray(res.avoided, dtype=int)[:m]

@@ -103,6 +103,13 @@ class CController:
         out = self._out
         self._o = {name: _view(getattr(out, name)) for name, _ in out._fields_
                    if name not in ("outcome", "turning", "limit_conflict", "solved")}
+        # Shaped views, made once: a step then only copies out of them.
+        o = self._o
+        self._views = (o["h"].reshape(-1, n + 1, 2)[:m], o["l"].reshape(-1, n + 1)[:m],
+                       o["dl"].reshape(-1, n + 1)[:m], o["source"][:m], o["relaxed"][:m],
+                       o["plan_u"].reshape(n, 2), o["plan_xi"].reshape(n + 1, 2),
+                       o["slack"][:m], o["u"], o["wheels"], o["predicted"].reshape(n + 1, 2),
+                       self._next_plan.reshape(n, 2), self._next_u, self._next_u2)
 
     @staticmethod
     def unsupported(python: Controller) -> str | None:
@@ -166,13 +173,13 @@ class CController:
             segments = segments[:MAX_WALLS]
         i = self._in
         self._pose[:], self._xi0[:] = pose, xi0
-        self._ref[:] = np.reshape(ref, self._ref.shape)
+        self._ref[:] = np.asarray(ref, dtype=float).reshape(self._ref.shape)
         i.n_obstacles, i.n_walls, i.blind = len(obstacles), len(segments), bool(blind)
         self._obs[: len(obstacles)] = obstacles
         self._walls[: len(segments)] = segments
         fault = getattr(self.backend, "qp_fault", None)
         i.qp_fault = QP_FAULTS[fault() if fault is not None else None]
-        self._plan[:] = np.reshape(state.plan, self._plan.shape)
+        self._plan[:] = np.asarray(state.plan, dtype=float).reshape(self._plan.shape)
         self._u_last[:] = state.u_last
         self._u_last2[:] = state.u_before
         s = self._state
@@ -188,27 +195,23 @@ class CController:
         return self.python.brake(state, pose, xi0, outcome)
 
     def _outputs(self, index: np.ndarray | None) -> tuple[StepOutput, ControllerState]:
-        n, m = self.structure.horizon, self.structure.n_slots
-        o, out, nxt = self._o, self._out, self._next
-        source = o["source"][:m].astype(np.int64)
+        out, nxt = self._out, self._next
+        (h, l, dl, source, relaxed, plan_u, plan_xi, slack, u, wheels, predicted, next_plan,
+         next_u, next_u2) = self._views
+        source = source.astype(np.int64)
         if index is not None:  # back to the caller's obstacle indices
             obstacle = (source >= 0) & (source != INACTIVE)
             source[obstacle] = index[source[obstacle]]
-        planes = HalfPlanes(o["h"].reshape(-1, n + 1, 2)[:m].copy(),
-                            o["l"].reshape(-1, n + 1)[:m].copy(),
-                            o["dl"].reshape(-1, n + 1)[:m].copy(), source,
-                            o["relaxed"][:m].astype(bool))
+        planes = HalfPlanes(h.copy(), l.copy(), dl.copy(), source, relaxed.astype(bool))
         outcome = Outcome(out.outcome)
         status = "solved" if out.solved else ("not solved (blind)" if outcome == Outcome.BLIND
                                               else "failed (C step)")
-        result = StepResult(o["plan_u"].reshape(n, 2).copy(), o["plan_xi"].reshape(n + 1, 2).copy(),
-                            o["slack"][:m].copy(), bool(out.solved), status)
-        step = StepOutput(o["u"].copy(), o["wheels"].copy(), outcome, result, planes,
-                          o["predicted"].reshape(n + 1, 2).copy(), bool(out.turning),
-                          bool(out.limit_conflict))
-        state = ControllerState(self._next_plan.reshape(n, 2).copy(), self._next_u.copy(),
-                                int(nxt.failures), bool(nxt.turning), bool(nxt.turn_blocked),
-                                self._next_u2.copy())
+        result = StepResult(plan_u.copy(), plan_xi.copy(), slack.copy(), bool(out.solved),
+                            status)
+        step = StepOutput(u.copy(), wheels.copy(), outcome, result, planes, predicted.copy(),
+                          bool(out.turning), bool(out.limit_conflict))
+        state = ControllerState(next_plan.copy(), next_u.copy(), int(nxt.failures),
+                                bool(nxt.turning), bool(nxt.turn_blocked), next_u2.copy())
         return step, state
 
 

@@ -7,7 +7,8 @@ controller and the :class:`~.world.World`, then steps
    within range;
 2. the reference window is taken (timed path, the current goal, or by progress along the
    path, replanned round standing people with ``reference.replan``: ``replanning.Guide``);
-3. the controller computes a command (timed: this is the loop time);
+3. the controller computes a command, after the anchor-point generator if any (timed:
+   this is the loop time; the log's records of it are written after);
 4. the plant saturates the wheel speeds and integrates the unicycle with RK4.
 
 If anything raises mid-run, the steps so far are kept and the error is returned with
@@ -197,7 +198,8 @@ def run(scenario: Scenario, controller: Controller | None = None,
 
             start = time.perf_counter()
             if anchor is not None:  # part of the loop: its time counts in loop_time
-                window, anchor, record = anchor.step(p_measured, seen, seen_index, segments)
+                window, following, generated, generator_time = anchor.advance(
+                    p_measured, seen, segments)
             out, state = ctrl.step(state, measured, p_measured, window, seen, walls, blind)
             loop_time = time.perf_counter() - start
 
@@ -209,8 +211,9 @@ def run(scenario: Scenario, controller: Controller | None = None,
                        window=window, out=out, wheels=wheels, true_obs=true_obs,
                        visible=visible, tracked=tracked, loop_time=loop_time,
                        goal_index=goal_index, faults=injected.active(t), stuck=stuck)
-            if anchor is not None:
-                _log_anchor(log, record)
+            if anchor is not None:  # the log's record, like log.append, is not loop time
+                _log_anchor(log, anchor.record(generated, seen_index, generator_time))
+                anchor = following
             if done:
                 break
             world.advance(v, omega)
