@@ -8,6 +8,7 @@ modules never import each other or conftest.py.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from functools import cache
 from pathlib import Path
@@ -101,6 +102,13 @@ def assert_agrees_or_is_better(got, ref, viol, cost, viol_ref, cost_ref) -> None
 
 # The Python and the C controller step side by side (tests/test_c_step.py, test_jerk.py).
 
+def python_step(scenario):
+    """``scenario`` with ``controller.step: python``: for what tests the Python step (the
+    default is the C step)."""
+    return dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller,
+                                                                        step="python"))
+
+
 class Twin:
     """Steps the Python and the C controller on the same inputs and state; records how far
     apart they came out. The run goes on with the Python step's answer."""
@@ -142,7 +150,7 @@ class Twin:
 
 
 def twin_run(scenario, faults=None) -> Twin:
-    twin = Twin(adapters.build_controller(scenario, notify=lambda _: None))
+    twin = Twin(adapters.build_controller(python_step(scenario), notify=lambda _: None))
     result = run(scenario, twin, faults=faults)
     assert result.error is None
     return twin

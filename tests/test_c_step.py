@@ -89,7 +89,8 @@ def test_a_controller_the_c_step_does_not_cover_runs_in_python_with_one_line():
 def test_a_copy_of_a_c_controller_shares_its_qp_and_steps_alike():
     sc = scenario_from_dict({"name": "copy", "duration": 1.0,
                              "reference": {"waypoints": [[0, 0], [2, 0]], "speed": 0.3}})
-    c = CController(adapters.build_controller(sc, notify=lambda _: None))
+    c = adapters.build_controller(sc, notify=lambda _: None)  # the C step, the default
+    assert isinstance(c, CController)
     twin = copy.copy(c)
     assert twin._slot is c._slot
     out, _ = twin.step(c.initial_state(), np.zeros(3), np.array([0.2, 0.0]),

@@ -197,11 +197,11 @@ def test_a_campaign_killed_part_way_resumes_with_every_episode_counted_once(tmp_
 @pytest.mark.slow
 def test_the_c_step_runs_the_same_episodes_as_the_python_step():
     """Also when episodes share what they build (as on a worker): bench campaign compares
-    rates on this premise, equal work. With anchor points the C step runs the compiled
-    generator."""
+    rates on this premise, equal work. The defaults before (``before``) ran the Python step
+    and generator; the defaults now the C step and the compiled generator."""
     got = {}
-    for step in ("python", "c"):
-        spec = _ADAPTER.validate_python(bench_campaign(4, "anchor_plain", step))
+    for step, defaults in (("python", "before"), ("c", "now")):
+        spec = _ADAPTER.validate_python(bench_campaign(4, "anchor_plain", defaults))
         ctrl = build_controller(spec.episode(1000, "anchor_plain"), notify=lambda _: None)
         assert isinstance(ctrl, CController) == (step == "c")
         cache = EpisodeCache(None)
@@ -217,20 +217,31 @@ def test_the_c_step_runs_the_same_episodes_as_the_python_step():
 
 @pytest.mark.slow
 def test_bench_campaign_quick_compares_equal_work_and_times_the_cluster_apart(tmp_path):
-    """Every run of a variant gave the same episodes (the benchmark stops otherwise), and
-    each Dask run's rate leaves out its cluster's start, which is reported beside it."""
+    """Both sets of defaults ran every variant in the same run, and every run of a variant
+    gave the same episodes (the benchmark stops otherwise), some of them successes; each
+    Dask run's rate leaves out its cluster's start, which is reported beside it, and the
+    episodes run in this process are timed one by one."""
     import csv
 
     assert main(["bench", "campaign", "--quick", "--out", str(tmp_path)]) == 0
     with open(tmp_path / "campaign.csv") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 9 and {r["variant"] for r in rows} == {"anchor_plain", "mpc"}
+    assert {(r["variant"], r["defaults"]) for r in rows} == {
+        (v, d) for v in ("anchor_plain", "mpc") for d in ("now", "before")}
     for r in rows:
-        assert int(r["episodes"]) == 8
+        assert int(r["episodes"]) == 8 and 0 < int(r["successes"]) <= 8
         assert (float(r["start_s"]) > 0) == (int(r["workers"]) > 0)
         rate = float(r["episodes"]) / float(r["wall_s"]) / max(int(r["workers"]), 1)
         assert float(r["per_worker_per_s"]) == pytest.approx(rate, rel=1e-3)
-    assert "C step over Python step" in (tmp_path / "campaign.md").read_text()
+        if int(r["workers"]) == 0:
+            assert 0 < float(r["episode_median_s"]) <= float(r["episode_p99_s"])
+        else:
+            assert r["episode_median_s"] == r["episode_p99_s"] == ""
+    successes = {}  # the same episodes: the same successes
+    for r in rows:
+        assert successes.setdefault(r["variant"], r["successes"]) == r["successes"]
+    assert "the defaults now over the defaults before" in (tmp_path / "campaign.md").read_text()
 
 
 def _along(doc: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

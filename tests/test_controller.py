@@ -13,7 +13,7 @@ from mpc_casadi.problem.structure import StepResult
 from mpc_casadi.sim.adapters import build_controller
 from mpc_casadi.sim.config import scenario_from_dict
 
-SCENARIO = scenario_from_dict({"name": "c", "controller": {"horizon": 10},
+SCENARIO = scenario_from_dict({"name": "c", "controller": {"horizon": 10, "step": "python"},
                                "reference": {"waypoints": [[0, 0], [10, 0]]}})
 CTRL = build_controller(SCENARIO)
 

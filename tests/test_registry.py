@@ -167,7 +167,9 @@ def test_auto_layouts_come_from_the_registry():
 def test_condensed_is_a_layout_a_scenario_can_pick(tmp_path):
     """The condensed QP runs compiled and in-process from a scenario file, and gives the
     default's first moves."""
-    doc = {"name": "c", "duration": 3.0, "controller": {"horizon": 8, "layout": "condensed"},
+    # the Python step: the C step is written for the positions layout alone
+    doc = {"name": "c", "duration": 3.0,
+           "controller": {"horizon": 8, "layout": "condensed", "step": "python"},
            "reference": {"waypoints": [[0, 0], [3, 1]], "speed": 0.3},
            "obstacles": [{"position": [1.5, 0.9], "velocity": [0.0, -0.1]}]}
     said: list[str] = []

@@ -133,7 +133,7 @@ def test_the_robot_turns_round_instead_of_reversing(case):
 def test_reverse_speed_is_a_robot_setting_that_bounds_the_command(limit):
     doc = {"name": "behind", "duration": 6.0,
            "robot": {"start": [0.0, 0.0, 0.0], "reverse_speed": limit},
-           "controller": {"horizon": 10},
+           "controller": {"horizon": 10, "step": "python"},  # its turn is switched off below
            "reference": {"mode": "goals", "waypoints": [[-3.0, 0.0]]}}
     sc = scenario_from_dict(doc, "r.yaml")
     ctrl = build_controller(sc)

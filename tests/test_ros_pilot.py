@@ -90,7 +90,9 @@ def test_a_scan_in_the_sensors_order_placed_at_the_pose_is_the_simulators(theta)
 def _drive(step: str, anchor_points: bool) -> tuple[Pilot, np.ndarray]:
     """60 ticks along a plan between walls, a person crossing it northwards at 0.5 m/s."""
     segments = np.array([[[-1.0, 0.9], [4.0, 0.9]], [[1.5, -0.5], [1.5, -0.2]]])
+    generator = "compiled" if step == "c" else "python"
     pilot = _pilot(**{"controller.horizon": 10, "controller.step": step,
+                      "avoidance.anchor_generator": generator,
                       "avoidance.anchor_points": anchor_points, "people_topic": "people",
                       "plan_mode": "track"})
     tau, pose, u = pilot.ctrl.settings.tau, np.array([-0.2, 0.0, 0.0]), []
@@ -108,7 +110,8 @@ def _drive(step: str, anchor_points: bool) -> tuple[Pilot, np.ndarray]:
 
 
 def test_the_node_runs_the_c_step_when_asked_and_commands_what_the_python_step_does():
-    """With anchor points the C step brings the compiled generator, built once per node."""
+    """With anchor points the compiled generator (run with the C step here) is built once
+    per node."""
     runs = {}
     for anchor_points in (False, True):
         for step in ("python", "c"):

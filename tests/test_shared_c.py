@@ -119,12 +119,13 @@ def test_an_edited_turn_factor_changes_what_the_compiled_step_does(tmp_path, mon
     Python (its names bound at import) and the step compiled from the shipped value turn."""
     doc = behind()
     shipped = adapters.build_controller(scenario_from_dict(doc, "turn"), notify=lambda _: None)
-    py_flags, c_flags = turning_steps(CController(shipped))
+    assert isinstance(shipped, CController)  # the default step
+    py_flags, c_flags = turning_steps(shipped)
     assert any(py_flags) and c_flags == py_flags
     monkeypatch.setattr(step_constants, "TURN_PROGRESS", 1e6)
     edited = adapters.build_controller(scenario_from_dict(doc, "turn"), cache_dir=tmp_path,
                                        notify=lambda _: None)
-    py_flags, c_flags = turning_steps(CController(edited))
+    py_flags, c_flags = turning_steps(edited)
     assert any(py_flags) and not any(c_flags)
 
 

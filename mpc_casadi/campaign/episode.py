@@ -54,7 +54,7 @@ class EpisodeCache:
         return notes
 
     def anchor_generator(self, scenario):
-        key = scenario.controller.step
+        key = scenario.avoidance.anchor_generator
         if key not in self.anchor_generators:
             self.anchor_generators[key] = anchor_generator(scenario, self.cache_dir,
                                                            notify=self.note)

@@ -24,7 +24,7 @@ from ..perception import laser, pipeline, segmentation, tracking
 from ..perception.social import PersonalSpace
 from ..problem.structure import MpcSettings, MpcStructure
 from ..problem.terminal import terminal_scalar
-from .config import JERK_LIMIT, Scenario, structure_of
+from .config import JERK_LIMIT, Scenario, step_of, structure_of
 from .faults import Fault
 from .reference import Follower, TimedPath
 
@@ -108,9 +108,9 @@ AnchorGenerator = Callable[..., AnchorResult]
 
 def anchor_generator(scenario: Scenario, cache_dir: Path | None = None,
                      notify: Callable[[str], None] = stderr_line) -> AnchorGenerator:
-    """Algorithm 2 in Python, or compiled with ``controller.step: c`` (built once into
-    ``cache_dir``; if it cannot be, one line why and the Python one)."""
-    if scenario.controller.step != "c":
+    """Algorithm 2 as ``avoidance.anchor_generator`` asks: compiled (built once into
+    ``cache_dir``; if it cannot be, one line why and the Python one) or in Python."""
+    if scenario.avoidance.anchor_generator == "python":
         return modify_trajectory
     try:
         return compiled_anchor_generator(cache_dir, notify)
@@ -138,25 +138,30 @@ def anchor_loop(scenario: Scenario, path: TimedPath, steps: int,
                       generate)
 
 
+def _instead(scenario: Scenario) -> str:
+    """What runs when the compiled backend falls back, for its one line: with no C
+    compiler, the Python anchor-point generator too (``control.backends.OncePerCause``
+    then drops the generator's own line)."""
+    a = scenario.avoidance
+    generator = (a.anchor_points and a.anchor_generator == "compiled"
+                 and find_compiler() is None)
+    if step_of(scenario.controller) == "c":
+        return f"the Python step{' and anchor-point generator' if generator else ''} in-process"
+    return "in-process, and the Python anchor-point generator" if generator else "in-process"
+
+
 def build_controller(scenario: Scenario, backend: MpcBackend | None = None,
                      cache_dir: Path | None = None,
                      notify: Callable[[str], None] = stderr_line) -> Controller | CController:
     """The controller a scenario asks for; its backend from ``controller.backend`` unless
     given (the compiled one is cached in ``cache_dir``; ``notify`` gets its one-liners);
-    its step in C with ``controller.step: c`` (:mod:`mpc_casadi.control.c_step`). When the
-    compiled backend falls back, its one line says that the Python step runs (and, with no
-    C compiler, the Python anchor-point generator: ``control.backends.OncePerCause`` then
-    drops the generator's own line)."""
+    its step in C unless ``controller.step`` says ``python`` (:func:`~.config.step_of`,
+    :mod:`mpc_casadi.control.c_step`). When the compiled backend falls back, its one line
+    says that the Python step runs."""
     c = scenario.controller
     mpc = structure(scenario)
     if backend is None:
-        instead = "in-process"
-        if c.step == "c":  # one line says it all: the C step needs the compiled backend
-            python_parts = ("step and anchor-point generator" if
-                            scenario.avoidance.anchor_points and find_compiler() is None
-                            else "step")
-            instead = f"the Python {python_parts} in-process"
-        backend = make_backend(mpc, c.backend, cache_dir, notify, instead)
+        backend = make_backend(mpc, c.backend, cache_dir, notify, _instead(scenario))
     python = Controller(
         structure=mpc, settings=settings(scenario), backend=backend,
         robot_radius=scenario.robot.radius,
@@ -167,7 +172,7 @@ def build_controller(scenario: Scenario, backend: MpcBackend | None = None,
         person_clearance=scenario.avoidance.person_clearance,
         proximity_speed=proximity_speed(scenario),
         predict_obstacles=scenario.avoidance.obstacle_prediction == "constant_velocity")
-    if c.step != "c":
+    if step_of(c) != "c":
         return python
     if c.backend == "compiled" and not isinstance(backend, CompiledMpc):
         return python  # the compiled backend fell back, and its line said so

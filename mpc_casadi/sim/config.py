@@ -30,6 +30,7 @@ from .controller_config import (  # noqa: F401  (re-exported: the scenario's sec
     JERK_LIMIT,
     ControllerConfig,
     Weight,
+    step_of,
     structure_of,
 )
 from .faults import FaultKind
@@ -74,6 +75,7 @@ PositionConstraints = Literal["none", "plain", "social"]
 SensorMode = Literal["ground_truth", "laser"]
 PassingSide = Literal["left", "right"]
 ObstaclePrediction = Literal["constant_velocity", "held"]
+AnchorGeneratorKind = Literal["compiled", "python"]
 ReferenceMode = Literal["track", "goals"]
 #: A scenario's modes: ``progress`` too (``planning/progress.py``).
 ScenarioReferenceMode = Literal["track", "goals", "progress"]
@@ -154,6 +156,11 @@ class AvoidanceConfig:
     """A standing person's margin yields to no less than this between the bodies, or not
     at all when ``safety_distance`` is smaller [m], within [0, 2]: 0.45 m is Hall's
     intimate zone; beyond 2 m no door or pavement leaves room. Walls still yield."""
+    anchor_generator: AnchorGeneratorKind = "compiled"
+    """``anchor_points``' implementation: ``compiled``, the generator compiled from C
+    (codegen/anchor.py; where no C compiler is found, one line says so and the Python one
+    runs), with the Python one's decisions (docs/anchor_points.md); ``python``, the
+    readable reference (anchor/algorithm.py)."""
     passing_side: PassingSide = "left"
     """``social`` only: the side of a pedestrian robots pass on, which gets the narrow
     personal-space limit (thesis: ``left``, d_s = 0.5 m against d_l = 0.8 m)."""

@@ -77,25 +77,39 @@ class ControllerConfig:
     backend: BackendKind = "compiled"
     """``compiled``: the MPC step generated to C and compiled (cached by structure; falls
     back to in-process with one line when no C compiler or no generable solver);
-    ``opti``: solved in-process (casadi.Opti, or the chosen ``layout``)."""
+    ``opti``: solved in-process (casadi.Opti, or the chosen ``layout``), with the Python
+    ``step`` unless told otherwise (which then fails at load: the C step needs the
+    compiled backend)."""
     fallback_steps: Annotated[int, Field(ge=0)] = 5
     """How many consecutive failed solves reuse the previous plan before braking."""
     stall: StallConfig = field(default_factory=StallConfig)
     """When too little progress along the reference is ``STUCK`` (sim/stall.py)."""
-    step: StepKind = "python"
-    """``python``: the controller step in Python around the solver (control/controller.py);
+    step: StepKind | None = None
+    """Which implementation runs the controller step; null (the default) follows
+    ``backend``: ``c`` with ``compiled``, ``python`` with ``opti`` (:func:`step_of`).
     ``c``: the whole step in the generated C library, QP included (control/c_step.py,
-    docs/codegen.md), with the same commands; it covers the compiled DAQP with linear
-    velocity constraints and plain half-planes; for anything else one line says why and
-    the Python step runs. With ``avoidance.anchor_points``, ``c`` runs the anchor-point
-    generator compiled too (codegen/anchor.py, docs/anchor_points.md), with the same
-    decisions."""
+    docs/codegen.md), with the Python step's commands to the tolerance docs/codegen.md
+    gives; it needs ``backend: compiled`` (checked at load). Where no C compiler is found,
+    or for what the C step does not cover (social half-planes, held prediction), one line
+    says why and the Python step runs. ``python``: the readable reference
+    (control/controller.py) around the solver. The anchor-point generator is chosen
+    apart (``avoidance.anchor_generator``)."""
 
     def __post_init__(self) -> None:
         try:
             check_structure(structure_of(self))
         except UnsupportedSolverError as err:
             raise ValueError(str(err)) from None
+        if self.step == "c" and self.backend != "compiled":
+            raise ValueError(f"step: c runs the compiled solver, not backend: {self.backend}; "
+                             "expected backend: compiled, or step: python")
+
+
+def step_of(controller: ControllerConfig) -> StepKind:
+    """The step that runs (``ControllerConfig.step``; its default follows the backend)."""
+    if controller.step is not None:
+        return controller.step
+    return "c" if controller.backend == "compiled" else "python"
 
 
 def structure_of(controller: ControllerConfig) -> MpcStructure:
