@@ -17,13 +17,14 @@ import-linter, ``pyproject.toml``)::
     problem             MpcStructure (baked) / MpcSettings, StepData (runtime), p
     base                errors, cache folders, plane geometry, the wheelchair model
 
-One control step, as the simulator drives it (in Python, ``controller.step: python``)::
+One control step, as the simulator drives it in Python (``controller.step: python``, the
+readable reference; the default with ``backend: opti``)::
 
     scenario --adapters--> Controller(structure, settings, backend)
     pose, obstacles, walls --> control.constraints --> StepData --> backend.solve
         --> StepResult --> validate / fall back / brake --> limit --> wheel speeds
 
-The same step compiled (``controller.step: c``, docs/codegen.md)::
+The same step compiled (``controller.step: c``, the default, docs/codegen.md)::
 
     MpcStructure --codegen.generate--> a C folder: the QP (CasADi's C, DAQP) and the
         whole step (codegen/controller.py, templates/mpc_controller.c)
@@ -32,7 +33,8 @@ The same step compiled (``controller.step: c``, docs/codegen.md)::
         interface, one C call per step (constraints, solve, validate, recover, limit)
         --> wheel speeds
     anchor points: codegen.anchor builds templates/anchor_points.c into its own library,
-        called in place of anchor.modify_trajectory (docs/anchor_points.md)
+        called in place of anchor.modify_trajectory (``avoidance.anchor_generator:
+        compiled``, the default; docs/anchor_points.md)
 """
 
 from .base.paths import quiet_matplotlib

@@ -4,8 +4,11 @@ load (``controller.step``, ``avoidance.anchor_generator``)."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 import yaml
+from support import SCENARIOS
 
 from mpc_casadi.anchor import modify_trajectory
 from mpc_casadi.cli import main
@@ -13,9 +16,17 @@ from mpc_casadi.codegen.anchor import CAnchorGenerator
 from mpc_casadi.control.backends import OncePerCause
 from mpc_casadi.control.c_step import CController
 from mpc_casadi.control.controller import Controller
+from mpc_casadi.report.summary import summarize
 from mpc_casadi.sim import adapters
-from mpc_casadi.sim.config import scenario_from_dict, step_of
+from mpc_casadi.sim.config import load_scenario, scenario_from_dict, step_of
+from mpc_casadi.sim.loop import run
 from mpc_casadi.sim.scenario_file import ScenarioError
+
+#: How far a shipped scenario's figures with the defaults (the C step, the compiled
+#: generator) may be from the Python step's with the Python generator, as
+#: docs/codegen.md gives them: time to goal [s], smallest clearance to people and to
+#: walls [m].
+TIME_TOL, CLEARANCE_TOL = 0.0, 1e-9
 
 
 def scene(controller: dict | None = None, avoidance: dict | None = None) -> dict:
@@ -32,32 +43,29 @@ def test_the_default_step_follows_the_backend(controller, step):
     assert step_of(scenario_from_dict(scene(controller)).controller) == step
 
 
-def test_the_defaults_run_the_c_step_and_the_compiled_generator(tmp_path):
+def test_the_defaults_run_the_c_step_and_the_compiled_generator():
     sc = scenario_from_dict(scene())
     lines: list[str] = []
-    assert isinstance(adapters.build_controller(sc, cache_dir=tmp_path, notify=lines.append),
-                      CController)
-    assert isinstance(adapters.anchor_generator(sc, tmp_path, lines.append), CAnchorGenerator)
+    assert isinstance(adapters.build_controller(sc, notify=lines.append), CController)
+    assert isinstance(adapters.anchor_generator(sc, None, lines.append), CAnchorGenerator)
     assert not any("unavailable" in line for line in lines), lines
     python = scenario_from_dict(scene({"step": "python"}, {"anchor_generator": "python"}))
-    assert isinstance(adapters.build_controller(python, cache_dir=tmp_path,
-                                                notify=lines.append), Controller)
-    assert adapters.anchor_generator(python, tmp_path, lines.append) is modify_trajectory
+    assert isinstance(adapters.build_controller(python, notify=lines.append), Controller)
+    assert adapters.anchor_generator(python, None, lines.append) is modify_trajectory
 
 
-def test_the_generator_is_chosen_apart_from_the_step(tmp_path):
+def test_the_generator_is_chosen_apart_from_the_step():
     sc = scenario_from_dict(scene({"step": "python"}))  # the compiled generator, by default
-    assert isinstance(adapters.anchor_generator(sc, tmp_path, print), CAnchorGenerator)
+    assert isinstance(adapters.anchor_generator(sc, None, lambda _: None), CAnchorGenerator)
     sc = scenario_from_dict(scene(avoidance={"anchor_generator": "python"}))
-    assert adapters.anchor_generator(sc, tmp_path, print) is modify_trajectory
-    assert isinstance(adapters.build_controller(sc, cache_dir=tmp_path, notify=print),
-                      CController)
+    assert adapters.anchor_generator(sc, None, lambda _: None) is modify_trajectory
+    assert isinstance(adapters.build_controller(sc, notify=lambda _: None), CController)
 
 
-def test_what_the_c_step_does_not_cover_runs_in_python_with_one_line(tmp_path):
+def test_what_the_c_step_does_not_cover_runs_in_python_with_one_line():
     sc = scenario_from_dict(scene({"velocity_constraints": "polygon"}))
     lines: list[str] = []
-    ctrl = adapters.build_controller(sc, cache_dir=tmp_path, notify=lines.append)
+    ctrl = adapters.build_controller(sc, notify=lines.append)
     assert isinstance(ctrl, Controller)
     (line,) = [line for line in lines if "unavailable" in line]
     assert line.startswith("C step unavailable: the C step is written for the hot-started "
@@ -96,3 +104,33 @@ def test_an_unknown_anchor_generator_is_one_line_and_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err, err
     assert "avoidance.anchor_generator" in err and "'compiled'" in err and "'python'" in err
+
+
+def before(scenario):
+    """``scenario`` with the earlier defaults: the Python step and generator."""
+    return dataclasses.replace(
+        scenario, controller=dataclasses.replace(scenario.controller, step="python"),
+        avoidance=dataclasses.replace(scenario.avoidance, anchor_generator="python"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_shipped_scenario_runs_the_c_step_with_the_python_steps_figures(path):
+    scenario = load_scenario(path)
+    figures = {}
+    for name, sc in (("default", scenario), ("python", before(scenario))):
+        ctrl = adapters.build_controller(sc, notify=lambda _: None)
+        assert isinstance(ctrl, CController) == (name == "default")
+        result = run(sc, ctrl)
+        assert result.error is None
+        figures[name] = summarize(result)
+    c, py = figures["default"], figures["python"]
+    assert (c["goal_reached"], c["collisions"]) == (py["goal_reached"], py["collisions"])
+    if py["time_to_goal"] is None:
+        assert c["time_to_goal"] is None
+    else:
+        assert abs(c["time_to_goal"] - py["time_to_goal"]) <= TIME_TOL
+    for key in ("min_clearance", "min_wall_clearance"):
+        assert (c[key] is None) == (py[key] is None), key
+        if py[key] is not None:
+            assert abs(c[key] - py[key]) <= CLEARANCE_TOL, (key, c[key], py[key])

@@ -52,10 +52,13 @@ OFTEN = 0.01
 
 def _wall(label: str, velocity: str, acceleration: bool, wall: bool, solver: str,
           goals=GOALS) -> Variant:
+    # The Python step in every run: their loop times compare the formulations, and the C
+    # step covers the wheel-speed constraints alone.
     return Variant(label, SHIPPED, {
         "controller": {"horizon": 15, "S": 43.0, "velocity_constraints": velocity,
                        "acceleration_constraints": acceleration, "solver": solver,
-                       "backend": "compiled" if solver == "daqp" else "opti"},
+                       "backend": "compiled" if solver == "daqp" else "opti",
+                       "step": "python"},
         "avoidance": {"position_constraints": "plain" if wall else "none"},
         "reference": {"mode": "goals", "waypoints": [list(g) for g in goals]}})
 
