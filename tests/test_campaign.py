@@ -280,3 +280,14 @@ def test_step_out_people_stand_beside_the_path_and_cross_as_the_robot_nears(mode
             short = (p - start) @ along - 0.4 * wait  # the robot's gap to them then
             assert short <= 3.0 + 1e-6 and (wait == 0.0 or short >= -1e-6)
         scenario_from_dict(doc, "step_out.yaml")  # every model takes the wait
+
+
+def test_bench_campaign_takes_episodes_as_the_same_to_the_last_digits_only():
+    from mpc_casadi.bench.campaign import ROW_TOL, same_rows
+
+    row = {"seed": 1000, "success": True, "min_distance": 2.5, "events": [{"t": 1.5}]}
+    assert same_rows([row], [row | {"min_distance": 2.5 * (1 + ROW_TOL / 10)}])
+    assert not same_rows([row], [row | {"min_distance": 2.5 * (1 + 10 * ROW_TOL)}])
+    assert not same_rows([row], [row | {"success": False}])
+    assert not same_rows([row], [row | {"events": [{"t": 1.6}]}])
+    assert not same_rows([row], [row, row])

@@ -13,8 +13,9 @@ from the first episode submitted to the last stored; the cluster's start (its pr
 and one episode outside the campaign on each worker, which loads the compiled libraries)
 comes before and is reported on its own (``start_s``): a one-off that a campaign of hours
 does not feel. The in-process runs warm up alike. Runs of the same variant write the same
-rows (checked: the C step commands what the Python step does, the compiled generator
-decides what the Python one does), so the rates compare equal work. Output:
+rows (checked, every number within :data:`ROW_TOL`: the C step commands what the Python
+step does, the compiled generator decides what the Python one does, but for the last
+digits of a sum in a few episodes), so the rates compare equal work. Output:
 ``campaign.csv`` and ``campaign.md``.
 """
 
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import tempfile
 import time
 from pathlib import Path
@@ -37,6 +39,9 @@ COLUMNS = ("variant", "defaults", "workers", "start_s", "episodes", "successes",
 VARIANTS = {"anchor_plain": {"avoidance": {"anchor_points": True,
                                            "position_constraints": "plain"}},
             "mpc": {"avoidance": {"anchor_points": False, "position_constraints": "plain"}}}
+#: Relative (and absolute) difference allowed between two runs' numbers of an episode:
+#: the two steps' figures differ in their last digits in some episodes (1e-13 seen).
+ROW_TOL = 1e-9
 #: What each set of defaults sets in the scenario: ``now`` nothing, ``before`` the
 #: settings that were the defaults until the C step became one.
 DEFAULTS = {"now": {},
@@ -99,6 +104,19 @@ def measure(doc: dict, workers: int, folder: Path) -> tuple[dict, list[dict]]:
             "episode_p99_s": float(np.percentile(each, 99)) if each else None}, rows
 
 
+def same_rows(a: list[dict], b: list[dict]) -> bool:
+    """Whether two runs stored the same episodes: equal but for floats within ROW_TOL."""
+    def same(x, y) -> bool:
+        if isinstance(x, float) and isinstance(y, float):
+            return x == y or math.isclose(x, y, rel_tol=ROW_TOL, abs_tol=ROW_TOL)
+        if isinstance(x, dict) and isinstance(y, dict):
+            return x.keys() == y.keys() and all(same(x[k], y[k]) for k in x)
+        if isinstance(x, list) and isinstance(y, list):
+            return len(x) == len(y) and all(map(same, x, y))
+        return x == y
+    return same(a, b)
+
+
 def _ms(seconds: float | None) -> str:
     return "-" if seconds is None else f"{1e3 * seconds:.1f}"
 
@@ -111,7 +129,7 @@ def main(out_dir: Path, quick: bool = False) -> None:
         with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
             row, got = measure(campaign(episodes, variant, defaults), workers, Path(tmp))
         results.append({"variant": variant, "defaults": defaults, **row})
-        if got != outcomes.setdefault(variant, got):
+        if not same_rows(got, outcomes.setdefault(variant, got)):
             raise RuntimeError(f"{variant}: the {defaults} defaults on {workers} worker(s) "
                                "gave other episodes than the first run")
         print(f"{variant}, defaults {defaults}, {workers} worker(s): {row['episodes']} "
