@@ -34,7 +34,6 @@ from ..sim.config import (
     ScenarioReferenceMode,
     SensorConfig,
     Size,
-    step_of,
 )
 from ..sim.scenario_file import ScenarioError, describe, not_plain
 
@@ -262,9 +261,9 @@ def params_of_scenario(scenario: Scenario, node: str = "mpc_casadi_controller",
         "track_max_age": s.track_max_age,
         "track_moving_hits": s.track_moving_hits,
         "robot": dataclasses.asdict(scenario.robot),
-        # the step that runs, as ROS parameters have no null for its default
-        "controller": dataclasses.asdict(scenario.controller)
-        | {"step": step_of(scenario.controller)},
+        # no controller.step when it is left to its default: ROS parameters have no null
+        "controller": {k: v for k, v in dataclasses.asdict(scenario.controller).items()
+                       if v is not None or k != "step"},
         "avoidance": dataclasses.asdict(scenario.avoidance),
     }
     return {node: {"ros__parameters": _plain(values)}}

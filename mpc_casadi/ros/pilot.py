@@ -135,7 +135,7 @@ class Pilot:
         self.ctrl = controller
         self.state = controller.initial_state()
         self.perception = adapters.perception_params(self.scenario)
-        # built once, not per plan (compiled with controller.step: c)
+        # built once, not per plan (compiled unless avoidance.anchor_generator: python)
         self.anchor_generator = (adapters.anchor_generator(self.scenario,
                                                            params.cache_dir or None)
                                  if self.scenario.avoidance.anchor_points else None)
