@@ -18,6 +18,7 @@ where Chapter 4 is silent (Eq. 4.24, 4.25, the V_r thresholds).
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -276,7 +277,7 @@ def validated_inputs(t_ref, robot_position, obstacles, segments):
     robot = np.asarray(robot_position, dtype=float).reshape(-1)
     if robot.shape != (2,):
         raise ValueError(f"robot_position must have shape (2,), got {robot.shape}")
-    if not (np.isfinite(t_ref).all() and np.isfinite(robot).all()):
+    if not (np.isfinite(t_ref).all() and math.isfinite(robot[0]) and math.isfinite(robot[1])):
         raise ValueError("t_ref and robot_position must be finite")
     obstacles = np.asarray(obstacles, dtype=float).reshape(-1, 5)
     segments = np.asarray(segments, dtype=float).reshape(-1, 2, 2)

@@ -157,6 +157,7 @@ class CAnchorGenerator:
         # Inputs are copied into these (small, but for T_ref), whose addresses are kept:
         # an array's address costs microseconds to ask for, copying them far less.
         self._robot, self._obs, self._seg = _Buffer(2), _Buffer(5), _Buffer(4)
+        self._robot.reserve(1), self._seg.reserve(1)  # valid addresses with no rows too
         self._t_new, self._t_ref, self._work = _Buffer(2), _Buffer(2), _Buffer(1)
         self._avoidances = (AvoidanceC * 1)()
         self._av = np.frombuffer(self._avoidances, AVOIDANCE_DTYPE)
@@ -187,9 +188,10 @@ class CAnchorGenerator:
                                                              segments)
         t_ref = np.ascontiguousarray(t_ref)
         m, n_obs, n_seg, out = len(t_ref), len(obstacles), len(segments), self._out
-        robot_at = self._robot.put(robot.reshape(1, 2))
+        self._robot.array[0] = robot
+        robot_at = self._robot.address
         obs_at = self._obs.put(obstacles)
-        seg_at = self._seg.put(segments.reshape(-1, 4))
+        seg_at = self._seg.put(segments.reshape(-1, 4)) if n_seg else self._seg.address
         t_ref_at = t_ref.__array_interface__["data"][0]
         wanted = (2 * m + 64, 2 * m + 64)
         while True:
