@@ -90,8 +90,9 @@ class ControllerConfig:
     ``c``: the whole step in the generated C library, QP included (control/c_step.py,
     docs/codegen.md), with the Python step's commands to the tolerance docs/codegen.md
     gives; it needs ``backend: compiled`` (checked at load). Where no C compiler is found,
-    or for what the C step does not cover (social half-planes, held prediction), one line
-    says why and the Python step runs. ``python``: the readable reference
+    or for what the C step does not cover (solvers and layouts other than DAQP's
+    ``positions``, velocity constraints other than ``linear``), one line says why and the
+    Python step runs. ``python``: the readable reference
     (control/controller.py) around the solver. The anchor-point generator is chosen
     apart (``avoidance.anchor_generator``)."""
 
