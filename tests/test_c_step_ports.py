@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from support import Twin
+from support import Twin, python_step
 
 from mpc_casadi.control.c_step import CController
 from mpc_casadi.control.constraints import INACTIVE
@@ -101,10 +101,13 @@ class Ported(Twin):
 
 def ported_run(position_constraints: str, prediction: str, contrast: dict, doc: dict
                ) -> Ported:
-    build = adapters.build_controller
-    python = build(scenario_from_dict(doc), notify=lambda _: None)
+    def build(d: dict):  # the Python step, which Twin holds the C step to
+        return adapters.build_controller(python_step(scenario_from_dict(d)),
+                                         notify=lambda _: None)
+
+    python = build(doc)
     other = dict(doc, avoidance=dict(doc["avoidance"], **contrast))
-    twin = Ported(python, build(scenario_from_dict(other), notify=lambda _: None))
+    twin = Ported(python, build(other))
     assert run(scenario_from_dict(doc), twin).error is None
     return twin
 
