@@ -129,3 +129,23 @@ def test_the_limit_is_the_closest_admissible_command(theta, ux, uy, wx, wy):
         assert np.all(np.abs(u - u_last) <= st_.du_max + 1e-9)
         best = np.min(np.linalg.norm(ok - wanted, axis=1))
         assert np.linalg.norm(u - wanted) <= best + 1e-9
+
+
+def test_the_jerk_rows_give_way_before_the_acceleration_box():
+    """Reversing on a diagonal while turning hard (a faulty run's step): the acceleration
+    box allows the last step's change of (-0.1, -0.1) m/s, more than the jerk rows along
+    and across the new heading can end at once, and no point meets the wheels, the box and
+    the jerk rows. Before, the limiter then dropped the box too (a limit conflict); now
+    only the jerk rows give way."""
+    u_last, u_last2, theta = np.array([-0.2583, -0.1932]), np.array([-0.1583, -0.0932]), -1.231
+    st_ = CTRL.settings
+    assert CTRL.structure.jerk_constraints and CTRL.structure.acceleration_constraints
+    u, conflict = CTRL._limit(np.array([-0.27, -0.15]), u_last, theta, u_last2)
+    assert not conflict
+    assert np.all(np.abs(u - u_last) <= st_.du_max + 1e-9)
+    a = wheel_matrix(theta, st_.epsilon, st_.wheel_radius, st_.wheel_distance)
+    assert np.all(np.abs(a @ u) <= min(st_.omega_max, -st_.omega_min) * (1 + 1e-9))
+    heading = np.array([np.cos(theta), np.sin(theta)])
+    frame = np.array([heading, [-heading[1], heading[0]]])
+    jerk = frame @ (u - 2 * u_last + u_last2)
+    assert np.abs(jerk).max() > st_.ddu_max  # the rows gave way: nothing met them all

@@ -152,6 +152,26 @@ def test_a_head_on_walker_is_passed_alike_whichever_way_the_world_is_turned():
     assert min(clearances) > 0.3 and max(clearances) - min(clearances) <= 0.05
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("step", ["python", "c"])
+def test_with_passing_side_right_a_head_on_tie_goes_left(step):
+    """``avoidance.passing_side: right`` turns the tie the other way (a left-hand traffic
+    country's convention): the robot steps to its left and passes as far away, with the
+    Python step and the C step alike."""
+    lateral, clearance = {}, {}
+    for side in ("left", "right"):
+        doc = head_on(30.0, step)
+        doc["avoidance"]["passing_side"] = side
+        result = run(scenario_from_dict(doc))
+        s = summarize(result)
+        assert s["goal_reached"] and s["contacts"] == 0
+        lateral[side] = ((result.log["pose"][:, :2] - (1.3, -0.7)) @ rotation(30.0))[:, 1]
+        clearance[side] = s["min_clearance"]
+    assert lateral["left"].min() < -0.5 and lateral["left"].max() < 0.05
+    assert lateral["right"].max() > 0.5 and lateral["right"].min() > -0.05
+    assert abs(clearance["left"] - clearance["right"]) <= 0.05
+
+
 def from_behind(angle: float, step: str = "python") -> dict:
     """A pedestrian at 1.2 m/s walking along the reference into the robot from behind, the
     world turned by ``angle`` and moved: the escapes run."""

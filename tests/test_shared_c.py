@@ -206,5 +206,7 @@ def test_the_generated_readme_gives_the_python_defaults(compiled):
                         ("person_clearance", constraints.PERSON_CLEARANCE),
                         ("predict_obstacles", 1), ("social", 0),
                         ("social_d_h0", social.PersonalSpace().d_h0),
-                        ("social_d_left", social.PersonalSpace().sides()[1])):
+                        ("social_d_left", social.PersonalSpace().sides()[1]),
+                        ("pass_tilt", constraints.ConstraintParams(1, 1, 0.2, 0.4, 0.2,
+                                                                   0.3).pass_tilt)):
         assert f".{name} = {value!r}" in text, name

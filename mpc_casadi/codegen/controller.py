@@ -99,7 +99,7 @@ def readme(structure: MpcStructure, sources: tuple[str, ...], link: str) -> str:
                     turn_rate=step.TURN_RATE, turn_lookahead=step.TURN_LOOKAHEAD,
                     person_clearance=INTIMATE_ZONE, proximity=1, proximity_zone=PERSONAL_ZONE,
                     proximity_min_speed=CREEP_SPEED, predict_obstacles=1,
-                    **social_settings(None))
+                    **social_settings(None), pass_tilt=step.PASS_TILT)
     items = [f".{k} = {v!r}" for k, v in defaults.items()]
     init = ",\n".join("      " + ", ".join(items[i:i + 4]) for i in range(0, len(items), 4))
     init = "\n" + init + "\n  "
@@ -126,7 +126,8 @@ STEP_SETTINGS = (("robot_radius", _D), ("safety_distance", _D), ("fallback_steps
                  ("person_clearance", _D), ("proximity", _I), ("proximity_zone", _D),
                  ("proximity_min_speed", _D), ("predict_obstacles", _I), ("social", _I),
                  ("social_l_r", _D), ("social_d_h0", _D), ("social_d_h_per_speed", _D),
-                 ("social_d_r", _D), ("social_d_right", _D), ("social_d_left", _D))
+                 ("social_d_r", _D), ("social_d_right", _D), ("social_d_left", _D),
+                 ("pass_tilt", _D))
 
 
 @cache

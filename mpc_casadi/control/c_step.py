@@ -149,6 +149,7 @@ class CController:
         if law is not None:
             c.proximity_zone, c.proximity_min_speed = law.zone, law.min_speed
         c.predict_obstacles = py.planes.predict_obstacles
+        c.pass_tilt = py.planes.pass_tilt
         for name, value in social_settings(py.planes.personal_space).items():
             setattr(c, name, value)
         c.acceleration_limit = int(py.structure.acceleration_constraints)

@@ -78,20 +78,22 @@ def yielded_margin(gap: np.ndarray, margin: np.ndarray | float,
 
 
 def obstacle_half_planes(
-    centres: np.ndarray, robot_pred: np.ndarray, contact_radius: float, margin: float
+    centres: np.ndarray, robot_pred: np.ndarray, contact_radius: float, margin: float,
+    tilt: float = PASS_TILT
 ):
     """Tangent half-planes to one moving obstacle along the horizon.
 
     centres: predicted obstacle centres (N+1, 2); robot_pred: predicted P (N+1, 2);
     contact_radius: r_robot + r_obstacle + epsilon [m]; margin: slack-relaxable dl [m].
     Returns (h, l, dl) with unit normals h pointing from the robot towards the obstacle,
-    turned by ``PASS_TILT`` so that a tie between passing left and right goes right.
+    turned by ``tilt`` [rad] so that a tie between passing left and right goes one way
+    (``PASS_TILT``: the robot's right).
     """
     centres = np.asarray(centres, dtype=float)
     away = np.asarray(robot_pred, dtype=float) - centres
     # Robot exactly on the centre: any direction is as good; use the first valid one, else +x.
     n = unit_or(away, np.array([1.0, 0.0]))
-    c, s = np.cos(PASS_TILT), np.sin(PASS_TILT)  # still tangent, a little to one side
+    c, s = np.cos(tilt), np.sin(tilt)  # still tangent, a little to one side
     n = np.column_stack([c * n[:, 0] - s * n[:, 1], s * n[:, 0] + c * n[:, 1]])
     h = -n
     l = -(np.einsum("ij,ij->i", n, centres) + contact_radius)
@@ -139,6 +141,10 @@ class ConstraintParams:
     person_clearance: float = PERSON_CLEARANCE
     """A person's margin yields to no less than this, or its whole margin if smaller [m]:
     walls and door frames may be passed close, people not."""
+    pass_tilt: float = PASS_TILT
+    """How far a person's tangent is turned about their centre [rad]: ``PASS_TILT`` breaks
+    a head-on tie towards passing on the person's left (the robot's right), -PASS_TILT
+    towards their right (``avoidance.passing_side``)."""
     predict_obstacles: bool = True
     """Place stage i's line at the obstacle's position predicted at constant velocity
     (Eq. 4.3); False: at its measured position for every stage, as Section 3.7 writes
@@ -184,7 +190,8 @@ def assemble(params: ConstraintParams, robot_pred: np.ndarray, obstacles: np.nda
         centres = np.array([x, y]) + ahead * np.array([vx, vy])
         contact = robot_radius + r + epsilon
         if personal_space is None:
-            h, l, dl = obstacle_half_planes(centres, robot_pred, contact, margin)
+            h, l, dl = obstacle_half_planes(centres, robot_pred, contact, margin,
+                                            params.pass_tilt)
         else:
             h, l, dl = social_half_planes(centres, (vx, vy), robot_pred, robot_vel, r, contact,
                                           personal_space)

@@ -21,7 +21,7 @@ import numpy as np
 from ..base.model import heading_frame, point_to_wheels, predict_headings, wheel_matrix
 from ..perception.social import PersonalSpace
 from ..problem import velocity
-from ..problem.step_constants import CHECK_TOL, ESCAPE_TOL, SLACK_ACTIVE
+from ..problem.step_constants import CHECK_TOL, ESCAPE_TOL, PASS_TILT, SLACK_ACTIVE
 from ..problem.structure import MpcSettings, MpcStructure, StepData, StepResult
 from . import constraints, proximity
 from .backends import MpcBackend
@@ -112,7 +112,8 @@ class Controller:
                  turn: TurnParams | None = DEFAULT_TURN, margins_yield: bool = True,
                  predict_obstacles: bool = True,
                  person_clearance: float = constraints.PERSON_CLEARANCE,
-                 proximity_speed: proximity.ProximitySpeed | None = None):
+                 proximity_speed: proximity.ProximitySpeed | None = None,
+                 pass_tilt: float = PASS_TILT):
         """``backend`` solves the MPC (:func:`~mpc_casadi.control.backends.make_backend`);
         robot_radius and safety_distance [m]; fallback_steps: failed solves in a row that
         reuse the previous plan before braking; ``personal_space``: socially-compliant
@@ -121,8 +122,8 @@ class Controller:
         margins of walls and standing people yield to the reference
         (:func:`~mpc_casadi.control.constraints.yielded_margin`), a person's no lower than
         ``person_clearance`` [m]; ``predict_obstacles``: see
-        :class:`.constraints.ConstraintParams`; ``proximity_speed``: slower past people
-        (:mod:`.proximity`; None: no such law)."""
+        :class:`.constraints.ConstraintParams`, and so is ``pass_tilt``;
+        ``proximity_speed``: slower past people (:mod:`.proximity`; None: no such law)."""
         self.structure = structure
         self.settings = settings
         self.backend = backend
@@ -134,7 +135,8 @@ class Controller:
             n_slots=structure.n_slots, horizon=structure.horizon, tau=settings.tau,
             robot_radius=robot_radius, epsilon=settings.epsilon, margin=safety_distance,
             personal_space=personal_space, margins_yield=margins_yield,
-            predict_obstacles=predict_obstacles, person_clearance=person_clearance)
+            predict_obstacles=predict_obstacles, person_clearance=person_clearance,
+            pass_tilt=pass_tilt)
 
     def initial_state(self) -> ControllerState:
         return ControllerState.initial(self.structure.horizon)
@@ -310,10 +312,11 @@ class Controller:
                ) -> tuple[np.ndarray, bool]:
         """The point closest to u that meets the wheel limits and the reverse-speed limit at
         heading theta and, when the structure has acceleration constraints, the
-        acceleration box around u_last, and with jerk constraints the jerk box
-        |u - 2 u_last + u_last2| <= ddu_max (so braking, fallbacks and recoveries keep the
-        jerk bound as well; docs/algorithm.md, "Jerk constraints"); if no point meets them
-        all (the heading changed
+        acceleration box around u_last, and with jerk constraints the jerk rows
+        |u - 2 u_last + u_last2| <= ddu_max along and across theta (so braking, fallbacks
+        and recoveries keep the jerk bound as well; docs/algorithm.md, "Jerk
+        constraints"). Where nothing meets them all the jerk rows give way first; if no
+        point meets the rest (the heading changed
         under a fast u_last), u is scaled towards zero into the wheel limits alone
         (hardware first; the wheel set is symmetric about zero, so scaling never leaves
         it, nor the reverse limit). Returns (command, whether it came to that). When the
@@ -346,6 +349,7 @@ class Controller:
             trend = frame[:, 0] * last[0] + frame[:, 1] * last[1]  # the C's sums, no FMA
             boxes = np.vstack([boxes, frame, -frame])
             box_rhs = np.concatenate([box_rhs, trend + st.ddu_max, st.ddu_max - trend])
+        kept = len(rows) + (4 if self.structure.acceleration_constraints else 0)
         rows, rhs = np.vstack([rows, boxes]), np.concatenate([rhs, box_rhs])
         closest = None
         if approach is not None and len(approach[0]):
@@ -357,6 +361,9 @@ class Controller:
                                            np.concatenate([rhs, allowed]))
         if closest is None:
             closest = project_onto_polygon(u, rows, rhs)
+        if closest is None and self.structure.jerk_constraints:
+            # the jerk rows give way before the acceleration's: comfort, then the motors'
+            closest = project_onto_polygon(u, rows[:kept], rhs[:kept])
         if closest is not None:
             return closest, False
         excess = float(backward[0, 0] * u[0] + backward[0, 1] * u[1]) - st.v_reverse

@@ -22,6 +22,7 @@ from ..control.controller import Controller
 from ..control.proximity import ProximitySpeed
 from ..perception import laser, pipeline, segmentation, tracking
 from ..perception.social import PersonalSpace
+from ..problem.step_constants import PASS_TILT
 from ..problem.structure import MpcSettings, MpcStructure
 from ..problem.terminal import terminal_scalar
 from .config import JERK_LIMIT, Scenario, step_of, structure_of
@@ -171,7 +172,8 @@ def build_controller(scenario: Scenario, backend: MpcBackend | None = None,
         margins_yield=scenario.avoidance.margins_yield,
         person_clearance=scenario.avoidance.person_clearance,
         proximity_speed=proximity_speed(scenario),
-        predict_obstacles=scenario.avoidance.obstacle_prediction == "constant_velocity")
+        predict_obstacles=scenario.avoidance.obstacle_prediction == "constant_velocity",
+        pass_tilt=PASS_TILT if scenario.avoidance.passing_side == "left" else -PASS_TILT)
     if step_of(c) != "c":
         return python
     if c.backend == "compiled" and not isinstance(backend, CompiledMpc):

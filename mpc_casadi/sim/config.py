@@ -162,8 +162,10 @@ class AvoidanceConfig:
     runs), with the Python one's decisions (docs/anchor_points.md); ``python``, the
     readable reference (anchor/algorithm.py)."""
     passing_side: PassingSide = "left"
-    """``social`` only: the side of a pedestrian robots pass on, which gets the narrow
-    personal-space limit (thesis: ``left``, d_s = 0.5 m against d_l = 0.8 m)."""
+    """The side of a pedestrian robots pass on: with ``social`` constraints it gets the
+    narrow personal-space limit (thesis: ``left``, d_s = 0.5 m against d_l = 0.8 m); with
+    ``plain`` ones a person met exactly head-on is passed on that side (``PASS_TILT``,
+    docs/algorithm.md, "Position constraints")."""
     proximity_speed: ProximitySpeedConfig = field(default_factory=ProximitySpeedConfig)
     """Slower past people (:class:`ProximitySpeedConfig`)."""
     obstacle_prediction: ObstaclePrediction = "constant_velocity"

@@ -321,7 +321,7 @@ static void assemble(const mpc_settings* s, const double pred[N + 1][2], const m
         }
         double m[2];
         unit_or(pred[i][0] - c[0], pred[i][1] - c[1], x_axis, m);
-        const double ct = cos(PASS_TILT), st = sin(PASS_TILT);
+        const double ct = cos(s->pass_tilt), st = sin(s->pass_tilt);
         const double n[2] = {ct * m[0] - st * m[1], st * m[0] + ct * m[1]};
         out->h[k][i][0] = -n[0];
         out->h[k][i][1] = -n[1];
@@ -695,7 +695,15 @@ static int limit(const double* u_in, const double* u_last, const double* u_last2
     }
     if (project(u, n + n_near, all_rows, all_rhs, out)) return 0;
   }
-  if (project(u, n, rows, rhs, out)) return 0;
+  {
+    double all_rows[MAX_ROWS][2], all_rhs[MAX_ROWS];
+    memcpy(all_rows, rows, sizeof(double) * 2 * n);
+    memcpy(all_rhs, rhs, sizeof(double) * n);
+    if (project(u, n, all_rows, all_rhs, out)) return 0;
+  }
+  /* the jerk rows (the last four) give way before the acceleration's: comfort, then
+   * the motors' limit */
+  if (s->jerk_limit && project(u, n - 4, rows, rhs, out)) return 0;
   const double excess = back[0] * u[0] + back[1] * u[1] - s->v_reverse;
   if (excess > 0) { u[0] = u[0] - excess * back[0]; u[1] = u[1] - excess * back[1]; }
   const double worst = fmax(fabs(a[0][0] * u[0] + a[0][1] * u[1]),
