@@ -103,8 +103,8 @@ def effective_obstacles(obstacles: np.ndarray, t_ref: np.ndarray, robot: np.ndar
     # the detours do not turn; the reference's direction beside them is the last detour's,
     # and a frame taken from it turned with each detour and pushed the next one out
     speed = np.hypot(v[:, 0], v[:, 1])
-    walking = (standing & ~crossing & (v_across <= ALONG_SHARE * speed)
-               & (speed > ACROSS_SPEED))
+    # (never crossing as well: ALONG_SHARE < 1/sqrt(2) puts them nearer along than across)
+    walking = standing & (v_across <= ALONG_SHARE * speed) & (speed > ACROSS_SPEED)
     if walking.any():
         heading = np.where(v_along[walking, None] < 0, -1.0, 1.0) * v[walking]
         along[walking] = heading / speed[walking, None]

@@ -16,6 +16,10 @@
 #include <stdint.h>
 #include <string.h>
 
+#ifndef M_PI /* math.h leaves it out under -std=c11 (anchor_points.c does the same) */
+#define M_PI 3.14159265358979323846
+#endif
+
 #include "mpc_controller.h"
 #include "mpc_controller_layout.h"
 #include "mpc_controller_offsets.h"
@@ -580,23 +584,26 @@ static int approach_rows(const mpc_settings* s, const mpc_inputs* in, int n_obs,
 }
 
 /* polygon.py: _normalised; unit rows, rhs scaled alike, and the bounds with their
- * tolerance, in place */
-static void normalised(int n, double rows[][2], double* rhs, double* bound) {
+ * tolerance, written to rows, rhs and bound (in_rows and in_rhs are only read) */
+static void normalised(int n, double in_rows[][2], const double* in_rhs,
+                       double rows[][2], double* rhs, double* bound) {
   const double tol = 1e-12;
   for (int i = 0; i < n; i++) {
-    const double scale = sqrt(rows[i][0] * rows[i][0] + rows[i][1] * rows[i][1]);
-    rows[i][0] /= scale;
-    rows[i][1] /= scale;
-    rhs[i] /= scale;
+    const double scale = sqrt(in_rows[i][0] * in_rows[i][0] + in_rows[i][1] * in_rows[i][1]);
+    rows[i][0] = in_rows[i][0] / scale;
+    rows[i][1] = in_rows[i][1] / scale;
+    rhs[i] = in_rhs[i] / scale;
     bound[i] = rhs[i] + tol * (1 + fabs(rhs[i]));
   }
 }
 
 /* polygon.py: project_onto_polygon; 0 when the polygon is empty */
-static int project(const double* point, int n, double rows[][2], double* rhs, double* out) {
-  double bound[MAX_ROWS], cand[MAX_ROWS + MAX_ROWS * (MAX_ROWS - 1) / 2][2];
+static int project(const double* point, int n, double in_rows[][2],
+                   const double* in_rhs, double* out) {
+  double rows[MAX_ROWS][2], rhs[MAX_ROWS], bound[MAX_ROWS];
+  double cand[MAX_ROWS + MAX_ROWS * (MAX_ROWS - 1) / 2][2];
   int inside = 1, count = 0;
-  normalised(n, rows, rhs, bound);
+  normalised(n, in_rows, in_rhs, rows, rhs, bound);
   for (int i = 0; i < n; i++)
     if (!(rows[i][0] * point[0] + rows[i][1] * point[1] <= bound[i])) inside = 0;
   if (inside) { out[0] = point[0]; out[1] = point[1]; return 1; }
@@ -626,12 +633,12 @@ static int project(const double* point, int n, double rows[][2], double* rhs, do
   return found;
 }
 
-/* polygon.py: polygon_minima, for one direction; 0 when the polygon is empty (rows and
- * rhs are normalised in place, as project does). */
-static int polygon_min(const double* dir, int n, double rows[][2], double* rhs, double* out) {
-  double bound[MAX_ROWS];
+/* polygon.py: polygon_minima, for one direction; 0 when the polygon is empty */
+static int polygon_min(const double* dir, int n, double in_rows[][2],
+                       const double* in_rhs, double* out) {
+  double rows[MAX_ROWS][2], rhs[MAX_ROWS], bound[MAX_ROWS];
   int found = 0;
-  normalised(n, rows, rhs, bound);
+  normalised(n, in_rows, in_rhs, rows, rhs, bound);
   for (int i = 0; i < n; i++)
     for (int j = i + 1; j < n; j++) {
       const double a = rows[i][0], b = rows[i][1], c = rows[j][0], d = rows[j][1];
@@ -683,11 +690,9 @@ static int limit(const double* u_in, const double* u_last, const double* u_last2
     memcpy(all_rows, rows, sizeof(double) * 2 * n);
     memcpy(all_rhs, rhs, sizeof(double) * n);
     for (int k = 0; k < n_near; k++) {
-      double bound = allowed[k], box_rows[MAX_ROWS][2], box_rhs[MAX_ROWS], reach;
-      memcpy(box_rows, rows[boxes], sizeof(double) * 2 * (n - boxes));
-      memcpy(box_rhs, rhs + boxes, sizeof(double) * (n - boxes));
+      double bound = allowed[k], reach;
       /* the least speed towards the person that the boxes allow */
-      if (n > boxes && polygon_min(near[k], n - boxes, box_rows, box_rhs, &reach))
+      if (n > boxes && polygon_min(near[k], n - boxes, rows + boxes, rhs + boxes, &reach))
         bound = fmax(bound, reach + CHECK_TOL);
       all_rows[n + k][0] = near[k][0];
       all_rows[n + k][1] = near[k][1];
@@ -695,12 +700,7 @@ static int limit(const double* u_in, const double* u_last, const double* u_last2
     }
     if (project(u, n + n_near, all_rows, all_rhs, out)) return 0;
   }
-  {
-    double all_rows[MAX_ROWS][2], all_rhs[MAX_ROWS];
-    memcpy(all_rows, rows, sizeof(double) * 2 * n);
-    memcpy(all_rhs, rhs, sizeof(double) * n);
-    if (project(u, n, all_rows, all_rhs, out)) return 0;
-  }
+  if (project(u, n, rows, rhs, out)) return 0;
   /* the jerk rows (the last four) give way before the acceleration's: comfort, then
    * the motors' limit */
   if (s->jerk_limit && project(u, n - 4, rows, rhs, out)) return 0;
